@@ -1,0 +1,1 @@
+//! Message types, service names and the one `open_*` function per iceoryx2 service (issue 4).

@@ -1,0 +1,131 @@
+//! The command line: clap definitions, dispatch, and the one rule for errors —
+//! one line on stderr naming what is wrong, exit code 2, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use world::Layout;
+
+use crate::{scenarios_cmd, world_cmd};
+
+/// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
+#[derive(Parser)]
+#[command(name = "lsmdp", version, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Look at a gridworld: draw it, step it, measure push distances.
+    #[command(subcommand)]
+    World(world_cmd::WorldCommand),
+    /// The paper's 180 scenarios and scenario files.
+    #[command(subcommand)]
+    Scenarios(scenarios_cmd::ScenariosCommand),
+}
+
+/// The exit code of every rejected input.
+pub const BAD_INPUT: u8 = 2;
+
+/// Runs `lsmdp` with the process's arguments.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(err) => return clap_exit(&err),
+    };
+    let result = match cli.command {
+        Command::World(cmd) => world_cmd::run(cmd),
+        Command::Scenarios(cmd) => scenarios_cmd::run(cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        // A reader that went away (`lsmdp scenarios list | head`) is no error.
+        Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("lsmdp: error: {}", one_line(&format!("{err:#}")));
+            ExitCode::from(BAD_INPUT)
+        }
+    }
+}
+
+/// Writes to stdout, returning an error instead of panicking when the reader has gone.
+pub fn emit(text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.flush()
+}
+
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.downcast_ref::<std::io::Error>()
+        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+}
+
+/// Help and version print as clap writes them; a usage error becomes one line.
+fn clap_exit(err: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(
+        err.kind(),
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        let _ = err.print();
+        return ExitCode::from(err.exit_code() as u8);
+    }
+    let text = err.render().to_string();
+    let message: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+        .collect();
+    let message = message.join(" ");
+    eprintln!("lsmdp: {}", message);
+    ExitCode::from(BAD_INPUT)
+}
+
+fn one_line(text: &str) -> String {
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// The layout a `--layout` flag names, or the small world by default.
+pub fn load_layout(path: Option<&Path>) -> anyhow::Result<Layout> {
+    match path {
+        Some(p) => Ok(Layout::load(p)?),
+        None => Ok(Layout::default_small()),
+    }
+}
+
+/// `--layout FILE`, shared by every command that works on a world.
+#[derive(clap::Args)]
+pub struct LayoutArg {
+    /// The layout file [default: the built-in small world, scenarios/layouts/small.toml].
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<PathBuf>,
+}
+
+impl LayoutArg {
+    /// Loads the layout.
+    pub fn load(&self) -> anyhow::Result<Layout> {
+        load_layout(self.layout.as_deref())
+    }
+}
+
+/// Parses `X,Y` into two integers (checked against a layout later).
+pub fn parse_xy(text: &str) -> Result<[i64; 2], String> {
+    let parts: Result<Vec<i64>, _> = text.split(',').map(|s| s.trim().parse::<i64>()).collect();
+    match parts.as_deref() {
+        Ok(&[x, y]) => Ok([x, y]),
+        _ => Err(format!("expected X,Y (two integers), got `{text}`")),
+    }
+}
+
+/// Adds the flag's name to an error about its value.
+pub fn flag<T, E: std::fmt::Display>(name: &str, result: Result<T, E>) -> anyhow::Result<T> {
+    result
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| name.to_string())
+}

@@ -1,0 +1,184 @@
+//! The `lsmdp` binary as a user runs it: outputs, and one clear line with
+//! exit code 2 for every bad input.
+
+use std::process::{Command, Output};
+
+fn lsmdp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lsmdp"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("lsmdp runs")
+}
+
+fn stdout(args: &[&str]) -> String {
+    let out = lsmdp(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs a bad command; checks exit 2, one stderr line, no panic; returns the line.
+fn rejected(args: &[&str]) -> String {
+    let out = lsmdp(args);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.stdout.is_empty(), "{args:?} printed to stdout");
+    err.trim_end().to_string()
+}
+
+#[test]
+fn show_draws_the_paper_world() {
+    let out = stdout(&["world", "show", "--layout", "scenarios/layouts/paper.toml"]);
+    let rows: Vec<&str> = out.lines().collect();
+    assert_eq!(rows[0].trim(), "0 1 2 3 4 5 6 7 8 9");
+    assert_eq!(rows[2], "  1  . . . . . T . . . .");
+    assert_eq!(rows[3], "  2  . S . . . . . . F .");
+    assert_eq!(rows[6], "  5  . . w . . . . l . .");
+    assert_eq!(rows[9], "  8  . Y . . . . . . R .");
+}
+
+#[test]
+fn show_defaults_to_the_small_world_and_takes_a_state() {
+    let out = stdout(&["world", "show", "--state", "1,1,2,1,3,3,1,3"]);
+    assert!(out.contains("5x5 grid"), "{out}");
+    let rows: Vec<&str> = out.lines().collect();
+    assert_eq!(rows[2], "  1  S Y R . F");
+    assert_eq!(rows[4], "  3  . l . w .");
+}
+
+#[test]
+fn step_json_is_one_line_in_outcome_order() {
+    let out = stdout(&[
+        "world",
+        "step",
+        "--state",
+        "1,4,3,4,1,2,3,2",
+        "--actions",
+        "4,3",
+        "--json",
+    ]);
+    assert_eq!(
+        out,
+        "{\"outcomes\":[{\"p\":0.5,\"state\":[2,4,3,4,1,2,3,2],\"moved\":[true,false]},\
+         {\"p\":0.5,\"state\":[1,4,2,4,1,2,3,2],\"moved\":[false,true]}]}\n"
+    );
+    let out = stdout(&[
+        "world",
+        "step",
+        "--state",
+        "0,4,4,4,1,2,3,2",
+        "--actions",
+        "1,0",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["outcomes"][0]["p"], 1.0);
+    assert_eq!(v["outcomes"][0]["state"], serde_json::json!([0, 3, 4, 4, 1, 2, 3, 2]));
+}
+
+#[test]
+fn distance_prints_steps_or_unreachable() {
+    let args = |robot, object| {
+        [
+            "world", "distance", "--goal", "log_fire", "--robot", robot, "--object", object,
+        ]
+    };
+    assert_eq!(stdout(&args("3,3", "3,2")), "1\n");
+    assert_eq!(stdout(&args("3,4", "4,4")), "unreachable\n");
+}
+
+#[test]
+fn scenarios_list_and_show() {
+    let list = stdout(&["scenarios", "list"]);
+    assert_eq!(list.lines().count(), 181);
+    let show = stdout(&["scenarios", "show", "77"]);
+    assert!(
+        show.contains("competition toward red when red pursues water_tree"),
+        "{show}"
+    );
+    let file = stdout(&[
+        "scenarios",
+        "show",
+        "--file",
+        "scenarios/examples/help-at-the-fire.toml",
+    ]);
+    assert!(file.starts_with("help at the fire"), "{file}");
+}
+
+#[test]
+fn bad_states() {
+    let step = |s| rejected(&["world", "step", "--state", s, "--actions", "0,0"]);
+    assert!(step("1,2,3").contains("--state: expected eight integers"));
+    assert!(step("0,4,4,4,1,2,3,x").contains("--state: expected eight integers"));
+    assert!(step("9,9,4,4,1,2,3,2").contains("--state: yellow at [9, 9] is off the 5x5 grid"));
+    assert!(step("2,0,4,4,1,2,3,2").contains("--state: yellow at [2, 0] is on the tree"));
+    assert!(step("1,2,4,4,1,2,3,2").contains("--state: yellow and water are both at [1, 2]"));
+    assert!(rejected(&["world", "show", "--state", "0,0"]).contains("--state"));
+}
+
+#[test]
+fn bad_actions() {
+    let step = |a| rejected(&["world", "step", "--state", "0,4,4,4,1,2,3,2", "--actions", a]);
+    assert!(step("7,1").contains("action 7 is outside 0..4"));
+    assert!(step("-1,1").contains("action -1 is outside 0..4"));
+    assert!(step("1").contains("expected two actions"));
+    assert!(step("up,1").contains("not an action number"));
+}
+
+#[test]
+fn bad_goals_cells_and_scenarios() {
+    let dist = |g, r, o| rejected(&["world", "distance", "--goal", g, "--robot", r, "--object", o]);
+    assert!(dist("log_sow", "1,1", "2,2").contains("unknown goal `log_sow`"));
+    assert!(dist("log_fire", "1,1", "2,0").contains("--object: [2, 0] is the tree"));
+    assert!(dist("log_fire", "7,1", "2,2").contains("--robot: [7, 1] is off the 5x5 grid"));
+    assert!(dist("log_fire", "1", "2,2").contains("expected X,Y"));
+    assert!(rejected(&["scenarios", "show", "181"]).contains("unknown scenario 181"));
+    assert!(rejected(&["scenarios", "show", "0"]).contains("unknown scenario 0"));
+    assert!(rejected(&["scenarios", "show", "x"]).contains("invalid value 'x'"));
+    assert!(rejected(&["world", "frob"]).contains("unrecognized subcommand 'frob'"));
+}
+
+#[test]
+fn bad_layout_files() {
+    let dir = std::env::temp_dir().join(format!("lsmdp-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/layouts/small.toml")).unwrap();
+    let cases = [
+        (
+            "off.toml",
+            good.replace("fire = [4, 1]", "fire = [5, 1]"),
+            "landmarks.fire [5, 1] is off the 5x5 grid",
+        ),
+        (
+            "twice.toml",
+            good.replace("log   = [3, 2]", "log   = [1, 2]"),
+            "objects.log [1, 2] is in the same cell as objects.water",
+        ),
+        (
+            "missing.toml",
+            good.replace("red    = [4, 4]\n", ""),
+            "missing field `red`",
+        ),
+        (
+            "unknown.toml",
+            good.replace("log   = [3, 2]", "log   = [3, 2]\nrock = [0, 0]"),
+            "unknown field `rock`",
+        ),
+        ("syntax.toml", good.replace("width = 5", "width = = 5"), "syntax.toml:"),
+    ];
+    for (name, text, expected) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let err = rejected(&["world", "show", "--layout", path.to_str().unwrap()]);
+        assert!(err.contains(name) && err.contains(expected), "{name}: {err}");
+    }
+    assert!(rejected(&["world", "show", "--layout", "no/such.toml"]).contains("no/such.toml: cannot read"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

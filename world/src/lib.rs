@@ -1,0 +1,27 @@
+//! The gridworld of DESIGN.md §3 and §4, and the single source of truth for it:
+//! cells and layouts, the state of (robot 0, robot 1, water can, log) and its
+//! dense index, the dynamics of one tick, the three goals, the push-distance
+//! tables with their base rewards, and the scenario files that say who wants what.
+//!
+//! Every other crate asks this one how the world behaves; nothing here knows
+//! about planning, processes or the bus.
+
+pub mod cell;
+pub mod distance;
+pub mod dynamics;
+pub mod entity;
+pub mod goal;
+pub mod input_error;
+pub mod layout;
+pub mod scenario;
+pub mod state;
+
+pub use cell::{Action, Cell};
+pub use distance::DistanceTables;
+pub use dynamics::{ClashDraw, Outcome, Outcomes, step};
+pub use entity::{Landmark, Object};
+pub use goal::Goal;
+pub use input_error::InputError;
+pub use layout::Layout;
+pub use scenario::{GroundedInteraction, InteractionKind, RobotSpec, Scenario};
+pub use state::{State, StateError};
