@@ -1,1 +1,12 @@
-//! The nested belief model and the robot kinds: social, scripted and human (issues 3 and 6).
+//! The robots' minds: the 48 hypotheses one robot holds about the other
+//! (DESIGN.md §5), the nested belief model of a level-l robot and its update
+//! (§6), and the social robot that turns beliefs into solve requests and an
+//! action every tick.
+
+pub mod belief;
+pub mod hypothesis;
+pub mod social;
+
+pub use belief::{BeliefNode, Marginals};
+pub use hypothesis::Hypothesis;
+pub use social::{PlannerConfig, SocialRobot, SolveService, TickPlan};

@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use world::Layout;
 
-use crate::{scenarios_cmd, world_cmd};
+use crate::{bench_cmd, play_cmd, scenarios_cmd, solve_cmd, world_cmd};
 
 /// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
 #[derive(Parser)]
@@ -26,10 +26,26 @@ enum Command {
     /// The paper's 180 scenarios and scenario files.
     #[command(subcommand)]
     Scenarios(scenarios_cmd::ScenariosCommand),
+    /// Run a whole episode with both robots in this process; write a JSON Lines record.
+    Play(play_cmd::PlayArgs),
+    /// One robot's plan at tick 0 (uniform beliefs, no pruning): Q at a state.
+    Solve(solve_cmd::SolveArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(bench_cmd::BenchCommand),
 }
 
 /// The exit code of every rejected input.
 pub const BAD_INPUT: u8 = 2;
+
+/// The exit code of a run that failed after its input was accepted.
+pub const FAILED: u8 = 1;
+
+/// Bad input exits 2; a failure of the work itself (a solve, a write) exits 1.
+fn exit_code(err: &anyhow::Error) -> u8 {
+    let failed = err.downcast_ref::<solver::SolveError>().is_some() || err.downcast_ref::<std::io::Error>().is_some();
+    if failed { FAILED } else { BAD_INPUT }
+}
 
 /// Runs `lsmdp` with the process's arguments.
 pub fn main() -> ExitCode {
@@ -40,6 +56,9 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::World(cmd) => world_cmd::run(cmd),
         Command::Scenarios(cmd) => scenarios_cmd::run(cmd),
+        Command::Play(args) => play_cmd::run(args),
+        Command::Solve(args) => solve_cmd::run(args),
+        Command::Bench(cmd) => bench_cmd::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -47,7 +66,7 @@ pub fn main() -> ExitCode {
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("lsmdp: error: {}", one_line(&format!("{err:#}")));
-            ExitCode::from(BAD_INPUT)
+            ExitCode::from(exit_code(&err))
         }
     }
 }
@@ -100,7 +119,7 @@ pub fn load_layout(path: Option<&Path>) -> anyhow::Result<Layout> {
 }
 
 /// `--layout FILE`, shared by every command that works on a world.
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct LayoutArg {
     /// The layout file [default: the built-in small world, scenarios/layouts/small.toml].
     #[arg(long, value_name = "FILE")]

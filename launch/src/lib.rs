@@ -1,8 +1,13 @@
-//! The `lsmdp` command: inspecting worlds and scenarios now; episodes, launch
-//! files, supervision, record/replay, load tests and rendering as they land.
+//! The `lsmdp` command: inspecting worlds and scenarios, whole episodes in one
+//! process (`play`), single plans (`solve`) and solver benchmarks; launch files,
+//! supervision, record/replay and load tests as they land.
 //! It may use every crate of the workspace.
 
+mod bench_cmd;
 pub mod cli;
+pub mod planner_args;
+mod play_cmd;
 pub mod render;
 mod scenarios_cmd;
+mod solve_cmd;
 mod world_cmd;

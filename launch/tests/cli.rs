@@ -1,36 +1,9 @@
 //! The `lsmdp` binary as a user runs it: outputs, and one clear line with
 //! exit code 2 for every bad input.
 
-use std::process::{Command, Output};
+mod common;
 
-fn lsmdp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_lsmdp"))
-        .args(args)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("lsmdp runs")
-}
-
-fn stdout(args: &[&str]) -> String {
-    let out = lsmdp(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-/// Runs a bad command; checks exit 2, one stderr line, no panic; returns the line.
-fn rejected(args: &[&str]) -> String {
-    let out = lsmdp(args);
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(out.stdout.is_empty(), "{args:?} printed to stdout");
-    err.trim_end().to_string()
-}
+use common::{rejected, stdout};
 
 #[test]
 fn show_draws_the_paper_world() {
@@ -146,8 +119,6 @@ fn bad_goals_cells_and_scenarios() {
 
 #[test]
 fn bad_layout_files() {
-    let dir = std::env::temp_dir().join(format!("lsmdp-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let good =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/layouts/small.toml")).unwrap();
     let cases = [
@@ -174,11 +145,10 @@ fn bad_layout_files() {
         ("syntax.toml", good.replace("width = 5", "width = = 5"), "syntax.toml:"),
     ];
     for (name, text, expected) in cases {
-        let path = dir.join(name);
+        let path = common::temp(name);
         std::fs::write(&path, text).unwrap();
         let err = rejected(&["world", "show", "--layout", path.to_str().unwrap()]);
         assert!(err.contains(name) && err.contains(expected), "{name}: {err}");
     }
     assert!(rejected(&["world", "show", "--layout", "no/such.toml"]).contains("no/such.toml: cannot read"));
-    std::fs::remove_dir_all(&dir).unwrap();
 }

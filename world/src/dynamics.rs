@@ -55,13 +55,58 @@ struct SoloMove {
 pub fn step(layout: &Layout, state: &State, actions: [Action; 2]) -> Outcomes {
     let m0 = solo_move(layout, state, 0, actions[0]);
     let m1 = solo_move(layout, state, 1, actions[1]);
+    combine(state, m0, m1)
+}
+
+/// The successors of all 25 joint actions from the state at dense index `s`,
+/// as dense indices, `[a0 * 5 + a1]`: the one outcome twice, or the two sides
+/// of a clash (robot 0's move alone first). The same rules as [`step`], on
+/// index arithmetic, for solvers that back up every state every sweep.
+pub fn successor_indices(layout: &Layout, s: u32) -> [[u32; 2]; 25] {
+    let state = layout.state(s);
+    let c = layout.cells() as u32;
+    // How much each entity's cell weighs in the index: r0, r1, water, log.
+    let weight = [c * c * c, c * c, c, 1];
+    let delta = |from: Cell, to: Cell, w: u32| u32::from(to.0).wrapping_sub(u32::from(from.0)).wrapping_mul(w);
+    // Each robot's five moves alone and what they add to the index (written
+    // out with plain arrays: this runs for every state of every sweep).
+    let mut moves = [[None; 5]; 2];
+    let mut deltas = [[0u32; 5]; 2];
+    for r in 0..2 {
+        for a in Action::ALL {
+            let Some(m) = solo_move(layout, &state, r, a) else {
+                continue;
+            };
+            let mut d = delta(state.robots[r], m.to, weight[r]);
+            if let Some((o, cell)) = m.push {
+                d = d.wrapping_add(delta(state.objects[o], cell, weight[2 + o]));
+            }
+            moves[r][a.index()] = Some(m);
+            deltas[r][a.index()] = d;
+        }
+    }
+    let mut out = [[s; 2]; 25];
+    for a0 in 0..5 {
+        for a1 in 0..5 {
+            let (d0, d1) = (deltas[0][a0], deltas[1][a1]);
+            out[a0 * 5 + a1] = match (&moves[0][a0], &moves[1][a1]) {
+                (Some(x), Some(y)) if clash(x, y) => [s.wrapping_add(d0), s.wrapping_add(d1)],
+                _ => [s.wrapping_add(d0).wrapping_add(d1); 2],
+            };
+        }
+    }
+    out
+}
+
+/// Applies two solo moves together, or splits them when they clash.
+fn combine(state: &State, m0: Option<SoloMove>, m1: Option<SoloMove>) -> Outcomes {
     let outcome = |p, moves: [Option<SoloMove>; 2]| Outcome {
         p,
         state: moves.iter().flatten().fold(*state, apply),
         moved: moves.map(|m| m.is_some()),
     };
     match (m0, m1) {
-        (Some(a), Some(b)) if clash(state, &a, &b) => Outcomes {
+        (Some(a), Some(b)) if clash(&a, &b) => Outcomes {
             items: [outcome(0.5, [m0, None]), outcome(0.5, [None, m1])],
             len: 2,
         },
@@ -104,15 +149,15 @@ fn apply(mut state: State, m: &SoloMove) -> State {
     state
 }
 
-/// Whether two individually possible moves conflict when applied together.
-fn clash(state: &State, a: &SoloMove, b: &SoloMove) -> bool {
-    if let (Some((oa, _)), Some((ob, _))) = (a.push, b.push)
-        && oa == ob
-    {
-        return true;
-    }
-    let e = apply(apply(*state, a), b).entities();
-    (0..4).any(|i| (i + 1..4).any(|j| e[i] == e[j]))
+/// Whether two individually possible moves conflict when applied together:
+/// both robots into one cell, both pushing the same object, an object pushed
+/// into the cell the other robot enters, or both objects into one cell.
+/// (Nothing else can collide: a move into an object's cell pushes it, and a
+/// push into an occupied cell was already blocked alone.)
+fn clash(a: &SoloMove, b: &SoloMove) -> bool {
+    let pushed_into = |m: &SoloMove, cell: Cell| m.push.is_some_and(|(_, c)| c == cell);
+    let same_object = matches!((a.push, b.push), (Some((oa, ca)), Some((ob, cb))) if oa == ob || ca == cb);
+    a.to == b.to || same_object || pushed_into(a, b.to) || pushed_into(b, a.to)
 }
 
 /// The world's seeded draw between the two sides of a clash.

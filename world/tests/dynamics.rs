@@ -242,3 +242,50 @@ proptest! {
         prop_assert_eq!(l.index(&l.state(i)), i);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn successor_indices_are_steps_outcomes((l, s) in any_world()) {
+        let all = world::successor_indices(&l, l.index(&s));
+        for a0 in Action::ALL {
+            for a1 in Action::ALL {
+                let out = step(&l, &s, [a0, a1]);
+                let o = out.as_slice();
+                let want = [l.index(&o[0].state), l.index(&o[o.len() - 1].state)];
+                prop_assert_eq!(all[a0.index() * 5 + a1.index()], want);
+            }
+        }
+    }
+
+    /// DESIGN.md's definition, checked from the outside: two outcomes exactly
+    /// when both moves applied together would put two entities in one cell or
+    /// both push the same object.
+    #[test]
+    fn two_outcomes_exactly_on_a_clash((l, s) in any_world(), a0 in any_action(), a1 in any_action()) {
+        let out = step(&l, &s, [a0, a1]);
+        let o = out.as_slice();
+        if o.len() == 2 {
+            prop_assert!(o[0].moved == [true, false] && o[1].moved == [false, true]);
+            let together = State {
+                robots: [o[0].state.robots[0], o[1].state.robots[1]],
+                objects: [0, 1].map(|k| {
+                    if o[0].state.objects[k] != s.objects[k] { o[0].state.objects[k] } else { o[1].state.objects[k] }
+                }),
+            };
+            let both_pushed = (0..2).any(|k| o[0].state.objects[k] != s.objects[k] && o[1].state.objects[k] != s.objects[k]);
+            let e = together.entities();
+            let collide = (0..4).any(|i| (i + 1..4).any(|j| e[i] == e[j]));
+            prop_assert!(collide || both_pushed, "no clash in {:?}", together);
+        } else {
+            // Applied together, and the moves each robot made alone.
+            let alone = [0, 1].map(|r| {
+                let mut a = [Action::Stay; 2];
+                a[r] = [a0, a1][r];
+                step(&l, &s, a).as_slice()[0].moved[r]
+            });
+            prop_assert_eq!(o[0].moved, alone);
+        }
+    }
+}

@@ -1,0 +1,180 @@
+//! `lsmdp play`, `solve` and `bench` as a user runs them.
+
+mod common;
+
+use common::{rejected_with, stdout, temp};
+
+const TINY: &str = "scenarios/layouts/tiny.toml";
+
+#[test]
+fn play_writes_a_complete_record_identical_for_any_thread_count() {
+    let mut records = Vec::new();
+    for threads in ["1", "2"] {
+        let out = temp(&format!("play-{threads}.jsonl"));
+        let args = [
+            "play",
+            "--layout",
+            TINY,
+            "--ticks",
+            "3",
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        let printed = stdout(&args);
+        assert_eq!(
+            printed.lines().filter(|l| l.starts_with("tick")).count(),
+            3,
+            "{printed}"
+        );
+        records.push(std::fs::read_to_string(&out).unwrap());
+    }
+    assert_eq!(records[0], records[1], "the record depends on the thread count");
+
+    let lines: Vec<serde_json::Value> = records[0].lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 4);
+    let header = &lines[0];
+    assert_eq!(header["kind"], "header");
+    assert_eq!(header["scenario"], "paper scenario 77");
+    assert_eq!(header["levels"], serde_json::json!([2, 1]));
+    assert_eq!(header["seed"], 2024);
+    for (t, tick) in lines[1..].iter().enumerate() {
+        assert_eq!(tick["tick"], t);
+        assert_eq!(tick["state"].as_array().unwrap().len(), 8);
+        assert_eq!(tick["actions"].as_array().unwrap().len(), 2);
+        for robot in 0..2 {
+            let goals = tick["beliefs"][robot]["goals"].as_object().unwrap();
+            let total: f64 = tick["beliefs"][robot]["interactions"]["water_tree"]
+                .as_object()
+                .unwrap()
+                .values()
+                .map(|v| v.as_f64().unwrap())
+                .sum();
+            assert_eq!(goals.len(), 3);
+            assert!((total - 1.0).abs() < 1e-9);
+            assert!(tick["solves"][robot]["asked"].as_u64().unwrap() >= 1);
+        }
+        if t > 0 {
+            assert_eq!(tick["state"], lines[t]["next_state"], "ticks do not chain");
+        }
+    }
+    // Beliefs moved from the uniform prior (P(g) = 2/3 for every goal).
+    let goals = lines[3]["beliefs"][0]["goals"].as_object().unwrap();
+    assert!(
+        goals.values().any(|p| (p.as_f64().unwrap() - 2.0 / 3.0).abs() > 0.1),
+        "{goals:?}"
+    );
+}
+
+#[test]
+fn solve_json_is_one_line_of_the_documented_shape() {
+    let out = stdout(&[
+        "solve",
+        "--layout",
+        TINY,
+        "--robot",
+        "1",
+        "--goals",
+        "water_tree,log_fire",
+        "--social",
+        "cooperation@water_tree",
+        "--level",
+        "1",
+        "--state",
+        "0,0,3,3,1,2,2,2",
+        "--json",
+    ]);
+    assert_eq!(out.lines().count(), 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let at = |key: &str| {
+        out.find(&format!("\"{key}\":"))
+            .unwrap_or_else(|| panic!("no {key}: {out}"))
+    };
+    assert!(
+        at("q") < at("v") && at("v") < at("action") && at("action") < at("sweeps") && at("sweeps") < at("residual")
+    );
+    assert_eq!(v.as_object().unwrap().len(), 5);
+    let q: Vec<f64> = v["q"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let best = q.iter().copied().fold(f64::MIN, f64::max);
+    assert_eq!(v["v"].as_f64().unwrap(), best);
+    assert_eq!(q[v["action"].as_u64().unwrap() as usize], best);
+    assert!(v["sweeps"].as_u64().unwrap() >= 1);
+}
+
+#[test]
+fn bench_prints_throughput_and_the_machine() {
+    let out = stdout(&[
+        "bench",
+        "solver",
+        "--layout",
+        TINY,
+        "--level",
+        "0",
+        "--sweeps",
+        "3",
+        "--threads",
+        "1",
+    ]);
+    assert!(out.contains("backups/s on 1 threads"), "{out}");
+    assert!(out.contains("3 sweeps"), "{out}");
+}
+
+#[test]
+fn bad_input_to_play() {
+    rejected_with(&["play", "--scenario", "181"], "unknown scenario 181");
+    rejected_with(&["play", "--levels", "4,1"], "level 4 is outside 0..3");
+    rejected_with(&["play", "--levels", "2"], "expected two levels");
+    rejected_with(&["play", "--ticks", "0"], "--ticks");
+    rejected_with(&["play", "--layout", "no/such.toml"], "no/such.toml: cannot read");
+    let file = temp("bad-scenario.toml");
+    std::fs::write(
+        &file,
+        "[yellow]\ngoals = [\"water_tree\"]\nsocial = [\"kindness@log_fire\"]\n[red]\ngoals = [\"log_fire\"]\n",
+    )
+    .unwrap();
+    rejected_with(
+        &["play", "--scenario-file", file.to_str().unwrap()],
+        "3: yellow.social: unknown interaction `kindness`",
+    );
+}
+
+#[test]
+fn bad_input_to_solve() {
+    let solve = |extra: &[&str], expected: &str| {
+        let mut args = vec!["solve", "--layout", TINY];
+        args.extend_from_slice(extra);
+        for (flag, default) in [("--robot", "0"), ("--state", "0,0,3,3,1,2,2,2")] {
+            if !extra.contains(&flag) {
+                args.extend_from_slice(&[flag, default]);
+            }
+        }
+        rejected_with(&args, expected);
+    };
+    solve(
+        &["--goals", "water_tree", "--level", "1", "--social", "kindness@log_fire"],
+        "unknown interaction `kindness`",
+    );
+    solve(&["--goals", "log_sow", "--level", "1"], "unknown goal `log_sow`");
+    solve(
+        &["--goals", "water_tree,water_tree", "--level", "1"],
+        "one or two distinct goals",
+    );
+    solve(&["--goals", "water_tree", "--level", "4"], "level 4 is outside 0..3");
+    solve(
+        &["--goals", "water_tree", "--level", "1", "--state", "0,0,3"],
+        "expected eight integers",
+    );
+    solve(&["--goals", "water_tree", "--level", "1", "--robot", "2"], "--robot");
+}
+
+#[test]
+fn bad_input_to_bench() {
+    rejected_with(&["bench", "solver", "--level", "4"], "level 4 is outside 0..3");
+    rejected_with(
+        &["bench", "solver", "--layout", "no/such.toml"],
+        "no/such.toml: cannot read",
+    );
+    rejected_with(&["bench", "solver", "--sweeps", "0"], "--sweeps");
+    rejected_with(&["bench", "solver", "--threads", "x"], "--threads");
+}

@@ -1,0 +1,109 @@
+//! What a robot asks of the solver, and what it gets back.
+
+use std::hash::Hasher;
+
+/// A solved table's address: the content hash of the request that made it, so
+/// asking the same thing twice finds the same table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct TableId(pub u64);
+
+/// How the planning robot models the other robot's action.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Opponent {
+    /// Uniformly at random (level 0).
+    Uniform,
+    /// `ψ̄_j(a|s) = Σ_h w_h ψ_j^h(a|s)`: a weighted mixture of solved policy
+    /// tables of the other robot. Weights are non-negative and sum to 1.
+    Mixture(Vec<(f32, TableId)>),
+}
+
+/// One value-iteration problem (DESIGN.md §5).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveRequest {
+    /// The planning robot, 0 or 1: its action is the one maximised.
+    pub robot: u8,
+    /// The state part `R̂` of its reward, as coefficients of `b(·, g, k)`.
+    pub reward: [f32; 6],
+    /// The cost of one of its moves.
+    pub move_cost: f32,
+    /// Its model of the other robot.
+    pub opponent: Opponent,
+    /// A table to start the values from (the same robot-model's last tick).
+    pub warm_start: Option<TableId>,
+    /// Stop when `max|ΔV| < tol` ...
+    pub tol: f32,
+    /// ... or after this many sweeps.
+    pub max_sweeps: u32,
+    /// The dense state indices whose Q and policy the caller wants back.
+    pub query_states: Vec<u32>,
+}
+
+/// The answer to one [`SolveRequest`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveResult {
+    /// The solved table (values and Boltzmann policy), for later requests.
+    pub table: TableId,
+    /// `Q(s, a)` for each query state, actions 0..4.
+    pub q: Vec<[f32; 5]>,
+    /// The table's Boltzmann policy `ψ(a|s)` at each query state.
+    pub policy: Vec<[f32; 5]>,
+    /// Sweeps the solve took (when it was computed).
+    pub sweeps: u32,
+    /// `max|ΔV|` of its last sweep.
+    pub residual: f32,
+    /// Whether the table was already there (the cache answered).
+    pub cached: bool,
+}
+
+impl SolveRequest {
+    /// The content hash of everything that determines the table (all but the
+    /// query states): equal requests made the same table.
+    pub fn table_id(&self) -> TableId {
+        let mut h = Fnv1a::default();
+        h.write_u8(self.robot);
+        self.reward.iter().for_each(|c| h.write_u32(c.to_bits()));
+        h.write_u32(self.move_cost.to_bits());
+        match &self.opponent {
+            Opponent::Uniform => h.write_u8(0),
+            Opponent::Mixture(parts) => {
+                h.write_u8(1);
+                h.write_usize(parts.len());
+                for (w, id) in parts {
+                    h.write_u32(w.to_bits());
+                    h.write_u64(id.0);
+                }
+            }
+        }
+        match self.warm_start {
+            None => h.write_u8(0),
+            Some(id) => {
+                h.write_u8(1);
+                h.write_u64(id.0);
+            }
+        }
+        h.write_u32(self.tol.to_bits());
+        h.write_u32(self.max_sweeps);
+        TableId(h.finish())
+    }
+}
+
+/// FNV-1a, 64-bit: a fixed hash, the same in every process and every build.
+struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Hasher for Fnv1a {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+}

@@ -1,0 +1,151 @@
+//! The caching front every caller talks to: [`Solver`] hashes each request,
+//! answers repeats from the tables it holds, sends the rest to its backend as
+//! one batch, and evicts the least recently used tables over a memory budget.
+
+use std::collections::HashMap;
+
+use crate::backend::{Backend, SolveError};
+use crate::request::{Opponent, SolveRequest, SolveResult, TableId};
+
+/// Counters since the solver started.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SolverStats {
+    /// Solve requests received.
+    pub requests: u64,
+    /// Of those, answered by a table already held.
+    pub cached: u64,
+    /// Sweeps run by the backend.
+    pub sweeps: u64,
+    /// Tables evicted for the memory budget.
+    pub evicted: u64,
+}
+
+struct Entry {
+    sweeps: u32,
+    residual: f32,
+    bytes: usize,
+    last_used: u64,
+}
+
+/// A backend behind a content-addressed table cache with a memory budget.
+pub struct Solver<B: Backend> {
+    backend: B,
+    entries: HashMap<TableId, Entry>,
+    budget_bytes: usize,
+    clock: u64,
+    stats: SolverStats,
+}
+
+/// The default table-memory budget: 2 GiB.
+pub const DEFAULT_BUDGET_BYTES: usize = 2 << 30;
+
+impl<B: Backend> Solver<B> {
+    /// A solver over `backend` keeping at most `budget_bytes` of tables
+    /// (tables used by the batch in flight are never evicted).
+    pub fn new(backend: B, budget_bytes: usize) -> Solver<B> {
+        Solver {
+            backend,
+            entries: HashMap::new(),
+            budget_bytes,
+            clock: 0,
+            stats: SolverStats::default(),
+        }
+    }
+
+    /// The backend, for its description and counters.
+    pub fn backend(&self) -> &B {
+        &self.backend
+    }
+
+    /// Counters since start.
+    pub fn stats(&self) -> SolverStats {
+        self.stats
+    }
+
+    /// Bytes of tables held.
+    pub fn table_bytes(&self) -> usize {
+        self.entries.values().map(|e| e.bytes).sum()
+    }
+
+    /// Answers a batch of independent requests, in order.
+    pub fn solve_batch(&mut self, requests: &[SolveRequest]) -> Result<Vec<SolveResult>, SolveError> {
+        self.clock += 1;
+        let ids: Vec<TableId> = requests.iter().map(SolveRequest::table_id).collect();
+        for r in requests {
+            self.touch_inputs(r)?;
+        }
+        // New tables, each once even when asked twice in the batch.
+        let mut fresh: Vec<(TableId, &SolveRequest)> = Vec::new();
+        for (id, r) in ids.iter().zip(requests) {
+            if !self.entries.contains_key(id) && !fresh.iter().any(|(f, _)| f == id) {
+                fresh.push((*id, r));
+            }
+        }
+        let stats = self.backend.solve_batch(&fresh)?;
+        for ((id, _), s) in fresh.iter().zip(&stats) {
+            let bytes = self.backend.table_bytes(*id).unwrap_or(0);
+            self.stats.sweeps += u64::from(s.sweeps);
+            self.entries.insert(
+                *id,
+                Entry {
+                    sweeps: s.sweeps,
+                    residual: s.residual,
+                    bytes,
+                    last_used: self.clock,
+                },
+            );
+        }
+        let mut results = Vec::with_capacity(requests.len());
+        for (i, (id, r)) in ids.iter().zip(requests).enumerate() {
+            let first_fresh = fresh.iter().position(|(f, _)| f == id);
+            let cached = match first_fresh {
+                Some(_) => ids[..i].contains(id),
+                None => true,
+            };
+            let (q, policy) = self.backend.query(*id, r, &r.query_states)?;
+            let entry = self.entries.get_mut(id).expect("just solved or held");
+            entry.last_used = self.clock;
+            results.push(SolveResult {
+                table: *id,
+                q,
+                policy,
+                sweeps: entry.sweeps,
+                residual: entry.residual,
+                cached,
+            });
+        }
+        self.stats.requests += requests.len() as u64;
+        self.stats.cached += results.iter().filter(|r| r.cached).count() as u64;
+        self.evict();
+        Ok(results)
+    }
+
+    /// Marks the tables a request reads as in use, or fails if one is missing.
+    fn touch_inputs(&mut self, r: &SolveRequest) -> Result<(), SolveError> {
+        let inputs = match &r.opponent {
+            Opponent::Uniform => Vec::new(),
+            Opponent::Mixture(parts) => parts.iter().map(|(_, id)| *id).collect(),
+        };
+        for id in inputs.into_iter().chain(r.warm_start) {
+            let entry = self.entries.get_mut(&id).ok_or(SolveError::UnknownTable(id.0))?;
+            entry.last_used = self.clock;
+        }
+        Ok(())
+    }
+
+    fn evict(&mut self) {
+        let mut held = self.table_bytes();
+        while held > self.budget_bytes {
+            let oldest = self
+                .entries
+                .iter()
+                .filter(|(_, e)| e.last_used < self.clock)
+                .min_by_key(|(id, e)| (e.last_used, **id))
+                .map(|(id, _)| *id);
+            let Some(id) = oldest else { break };
+            held -= self.entries.remove(&id).map_or(0, |e| e.bytes);
+            self.backend.remove(id);
+            self.stats.evicted += 1;
+        }
+    }
+}

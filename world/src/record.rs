@@ -1,0 +1,161 @@
+//! The episode record: JSON Lines, one header line then one line per tick,
+//! written and flushed as the episode runs so a crash loses at most the tick
+//! in flight. `lsmdp play` and the world process write the same format.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::goal::Goal;
+use crate::scenario::InteractionKind;
+
+/// The version of the record format, in every header.
+pub const RECORD_VERSION: u32 = 1;
+
+/// The first line: what was run, with which parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Always `"header"`.
+    pub kind: String,
+    /// [`RECORD_VERSION`].
+    pub record_version: u32,
+    /// The program that wrote it and its version.
+    pub writer: String,
+    /// The scenario's name.
+    pub scenario: String,
+    /// Where the layout came from.
+    pub layout: String,
+    /// Reasoning levels, yellow then red.
+    pub levels: [u8; 2],
+    /// Each robot's goals.
+    pub goals: [Vec<String>; 2],
+    /// Each robot's grounded interactions, `TYPE@GOAL`.
+    pub social: [Vec<String>; 2],
+    /// Ticks asked for.
+    pub ticks: u32,
+    /// The seed of the clash draws.
+    pub seed: u64,
+    /// Planner and model parameters.
+    pub parameters: Parameters,
+}
+
+/// The numbers that shape the plans.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Parameters {
+    /// Discount γ.
+    pub gamma: f32,
+    /// Boltzmann β of modelled robots.
+    pub beta: f32,
+    /// Cost of a move.
+    pub move_cost: f32,
+    /// Value-iteration tolerance.
+    pub tol: f32,
+    /// Value-iteration sweep cap.
+    pub max_sweeps: u32,
+    /// Pruning threshold on posteriors.
+    pub prune_threshold: f64,
+    /// Hypotheses kept per node at most.
+    pub top_k: u64,
+    /// The solver backend.
+    pub backend: String,
+}
+
+/// One tick.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tick {
+    /// Tick number, from 0.
+    pub tick: u32,
+    /// The state the robots acted in, `x0,y0,x1,y1,xw,yw,xl,yl`.
+    pub state: [u8; 8],
+    /// The joint action, yellow then red.
+    pub actions: [u8; 2],
+    /// Whether the world used a default (stay) for a robot that did not answer.
+    pub defaulted: [bool; 2],
+    /// The state after the tick.
+    pub next_state: [u8; 8],
+    /// Whether the moves clashed (the world drew one side).
+    pub clash: bool,
+    /// Each robot's belief about the other after this tick (none at level 0).
+    pub beliefs: [Option<Belief>; 2],
+    /// Each robot's solve requests this tick.
+    pub solves: [Solves; 2],
+}
+
+/// A belief's marginals, by name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Belief {
+    /// `P(g ∈ G̃)` per goal.
+    pub goals: BTreeMap<String, f64>,
+    /// Per grounding goal, the distribution over interaction types.
+    pub interactions: BTreeMap<String, BTreeMap<String, f64>>,
+    /// Hypotheses still held.
+    pub held: usize,
+}
+
+impl Belief {
+    /// Names the marginals' entries (goals in [`Goal::ALL`] order, types in
+    /// [`InteractionKind::ALL`] order).
+    pub fn from_marginals(goals: [f64; 3], interactions: [[f64; 6]; 3], held: usize) -> Belief {
+        let goal_map = Goal::ALL
+            .iter()
+            .map(|g| (g.name().to_string(), goals[g.index()]))
+            .collect();
+        let interactions = Goal::ALL
+            .iter()
+            .map(|g| {
+                let row = InteractionKind::ALL
+                    .iter()
+                    .map(|k| (k.name().to_string(), interactions[g.index()][k.index()]))
+                    .collect();
+                (g.name().to_string(), row)
+            })
+            .collect();
+        Belief {
+            goals: goal_map,
+            interactions,
+            held,
+        }
+    }
+}
+
+/// Solve counts of one robot in one tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Solves {
+    /// Requests made.
+    pub asked: usize,
+    /// Of those, answered from the solver's cache.
+    pub cached: usize,
+}
+
+/// Writes a record line by line, flushing each.
+pub struct RecordWriter {
+    out: BufWriter<File>,
+}
+
+impl RecordWriter {
+    /// Creates (or truncates) `path` and writes the header.
+    pub fn create(path: &Path, header: &Header) -> std::io::Result<RecordWriter> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let mut writer = RecordWriter {
+            out: BufWriter::new(File::create(path)?),
+        };
+        writer.line(header)?;
+        Ok(writer)
+    }
+
+    /// Appends one tick and flushes it to the file.
+    pub fn tick(&mut self, tick: &Tick) -> std::io::Result<()> {
+        self.line(tick)
+    }
+
+    fn line<T: Serialize>(&mut self, value: &T) -> std::io::Result<()> {
+        serde_json::to_writer(&mut self.out, value)?;
+        self.out.write_all(b"\n")?;
+        self.out.flush()
+    }
+}
