@@ -3,6 +3,7 @@
 //! (§6), and the social robot that turns beliefs into solve requests and an
 //! action every tick.
 
+pub mod args;
 pub mod belief;
 pub mod hypothesis;
 pub mod social;

@@ -9,7 +9,8 @@ use solver::Backend;
 use world::{Goal, GroundedInteraction, InteractionKind, RobotSpec};
 
 use crate::cli::{LayoutArg, emit};
-use crate::planner_args::{PlannerArgs, parse_level};
+use agents::args::PlannerArgs;
+use world::episode::parse_level;
 
 #[derive(Subcommand)]
 pub(crate) enum BenchCommand {
@@ -42,7 +43,7 @@ pub(crate) fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     }
     let layout = layout.load()?;
     let setup = Instant::now();
-    let mut solver = planner.solver(&layout)?;
+    let mut solver = crate::cli::local_solver(&layout, planner.threads)?;
     let valid = solver.backend().model().valid().len();
     emit(&format!(
         "layout {}x{}: {} states ({} valid); set-up {:.2} s\n",

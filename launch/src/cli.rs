@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use world::Layout;
 
-use crate::{bench_cmd, play_cmd, scenarios_cmd, solve_cmd, world_cmd};
+use crate::{bench_cmd, play_cmd, run_cmd, scenarios_cmd, solve_cmd, world_cmd};
 
 /// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
 #[derive(Parser)]
@@ -33,6 +33,10 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(bench_cmd::BenchCommand),
+    /// The main job: solver, world and two robots as four processes over iceoryx2.
+    Run(run_cmd::RunArgs),
+    /// Run the processes a launch file names (see launch/examples/).
+    Launch(run_cmd::LaunchArgs),
 }
 
 /// The exit code of every rejected input.
@@ -41,9 +45,23 @@ pub const BAD_INPUT: u8 = 2;
 /// The exit code of a run that failed after its input was accepted.
 pub const FAILED: u8 = 1;
 
-/// Bad input exits 2; a failure of the work itself (a solve, a write) exits 1.
+/// A run that failed after its input was accepted (a process died, a write failed).
+#[derive(Debug)]
+pub struct Failed(pub String);
+
+impl std::fmt::Display for Failed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Failed {}
+
+/// Bad input exits 2; a failure of the work itself (a solve, a write, a process) exits 1.
 fn exit_code(err: &anyhow::Error) -> u8 {
-    let failed = err.downcast_ref::<solver::SolveError>().is_some() || err.downcast_ref::<std::io::Error>().is_some();
+    let failed = err.downcast_ref::<solver::SolveError>().is_some()
+        || err.downcast_ref::<std::io::Error>().is_some()
+        || err.downcast_ref::<Failed>().is_some();
     if failed { FAILED } else { BAD_INPUT }
 }
 
@@ -54,14 +72,16 @@ pub fn main() -> ExitCode {
         Err(err) => return clap_exit(&err),
     };
     let result = match cli.command {
-        Command::World(cmd) => world_cmd::run(cmd),
-        Command::Scenarios(cmd) => scenarios_cmd::run(cmd),
-        Command::Play(args) => play_cmd::run(args),
-        Command::Solve(args) => solve_cmd::run(args),
-        Command::Bench(cmd) => bench_cmd::run(cmd),
+        Command::World(cmd) => world_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Scenarios(cmd) => scenarios_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Play(args) => play_cmd::run(args).map(|()| ExitCode::SUCCESS),
+        Command::Solve(args) => solve_cmd::run(args).map(|()| ExitCode::SUCCESS),
+        Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Run(args) => run_cmd::run(args),
+        Command::Launch(args) => run_cmd::launch(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         // A reader that went away (`lsmdp scenarios list | head`) is no error.
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
@@ -131,6 +151,12 @@ impl LayoutArg {
     pub fn load(&self) -> anyhow::Result<Layout> {
         load_layout(self.layout.as_deref())
     }
+}
+
+/// An in-process solver on the CPU for `layout`.
+pub fn local_solver(layout: &Layout, threads: usize) -> anyhow::Result<solver::Solver<solver::CpuBackend>> {
+    let backend = solver::CpuBackend::new(layout, threads)?;
+    Ok(solver::Solver::new(backend, solver::solver::DEFAULT_BUDGET_BYTES))
 }
 
 /// Parses `X,Y` into two integers (checked against a layout later).

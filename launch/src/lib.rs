@@ -5,9 +5,11 @@
 
 mod bench_cmd;
 pub mod cli;
-pub mod planner_args;
+pub mod launch_file;
 mod play_cmd;
 pub mod render;
+mod run_cmd;
 mod scenarios_cmd;
 mod solve_cmd;
+pub mod supervisor;
 mod world_cmd;

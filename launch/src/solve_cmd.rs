@@ -7,7 +7,8 @@ use solver::bellman::max_q;
 use world::{Goal, GroundedInteraction, RobotSpec};
 
 use crate::cli::{LayoutArg, emit, flag};
-use crate::planner_args::{PlannerArgs, parse_level};
+use agents::args::PlannerArgs;
+use world::episode::parse_level;
 
 /// `lsmdp solve` flags.
 #[derive(clap::Args)]
@@ -53,7 +54,7 @@ pub(crate) fn run(args: SolveArgs) -> anyhow::Result<()> {
         social: args.social.clone(),
         level: args.level,
     };
-    let mut solver = args.planner.solver(&layout)?;
+    let mut solver = crate::cli::local_solver(&layout, args.planner.threads)?;
     let mut robot = SocialRobot::new(usize::from(args.robot), spec, args.planner.config(None));
     let plan = robot.plan(&mut solver, layout.index(&state))?;
     let out = SolveJson {

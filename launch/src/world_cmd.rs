@@ -113,7 +113,7 @@ fn print_step(layout: &Layout, state: &State, actions: [Action; 2], json: bool) 
             .iter()
             .map(|o| OutcomeJson {
                 p: o.p,
-                state: layout.state_xy(&o.state).as_flattened().try_into().expect("four cells"),
+                state: layout.state_flat(&o.state),
                 moved: o.moved,
             })
             .collect();

@@ -14,6 +14,9 @@ pub enum SolveError {
     /// A request that makes no sense (robot, weights, states, tolerances).
     #[error("invalid solve request: {0}")]
     Invalid(String),
+    /// No solver answered (a remote solver is down or unreachable).
+    #[error("the solver is unavailable: {0}")]
+    Unavailable(String),
 }
 
 /// How a backend's solve went.

@@ -66,3 +66,141 @@ impl Episode {
         }
     }
 }
+
+/// The flags that say which episode to run, shared by `lsmdp play`, `lsmdp
+/// run` and the world and agent processes, so all resolve it the same way.
+#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodeArgs {
+    /// A paper scenario, 1..180 [default: 77].
+    #[arg(long, conflicts_with = "scenario_file", allow_negative_numbers = true)]
+    pub scenario: Option<i64>,
+    /// A scenario file instead (see scenarios/examples/).
+    #[arg(long, value_name = "FILE")]
+    pub scenario_file: Option<std::path::PathBuf>,
+    /// The layout file [default: the scenario's, else the built-in small world].
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<std::path::PathBuf>,
+    /// Reasoning levels of yellow and red, each 0..3 [default: the scenario's, 2,1 for paper scenarios].
+    #[arg(long, value_name = "LY,LR", value_parser = parse_levels)]
+    pub levels: Option<[u8; 2]>,
+    /// Ticks to run [default: the scenario's horizon, 40].
+    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u32).range(1..))]
+    pub ticks: Option<u32>,
+    /// The seed of the world's clash draws.
+    #[arg(long, default_value_t = DEFAULT_SEED)]
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_seed() -> u64 {
+    DEFAULT_SEED
+}
+
+impl Default for EpisodeArgs {
+    fn default() -> EpisodeArgs {
+        EpisodeArgs {
+            scenario: None,
+            scenario_file: None,
+            layout: None,
+            levels: None,
+            ticks: None,
+            seed: DEFAULT_SEED,
+        }
+    }
+}
+
+/// The scenario an episode runs when none is named.
+pub const DEFAULT_SCENARIO: i64 = 77;
+
+/// The seed of the clash draws when none is given.
+pub const DEFAULT_SEED: u64 = 2024;
+
+/// An episode as resolved from [`EpisodeArgs`].
+#[derive(Clone, Debug)]
+pub struct ResolvedEpisode {
+    /// The scenario, `--levels` applied.
+    pub scenario: crate::Scenario,
+    /// The layout.
+    pub layout: Layout,
+    /// Where the layout came from, for records.
+    pub layout_origin: String,
+    /// The layout file, unless it is the built-in default.
+    pub layout_path: Option<std::path::PathBuf>,
+    /// Ticks to run.
+    pub ticks: u32,
+    /// The clash-draw seed.
+    pub seed: u64,
+}
+
+impl EpisodeArgs {
+    /// Loads the scenario and layout these flags name.
+    pub fn resolve(&self) -> Result<ResolvedEpisode, Box<dyn std::error::Error + Send + Sync>> {
+        let mut scenario = match &self.scenario_file {
+            Some(path) => crate::Scenario::load(path)?,
+            None => crate::scenario::paper_scenario(self.scenario.unwrap_or(DEFAULT_SCENARIO))?,
+        };
+        if let Some(levels) = self.levels {
+            for (robot, level) in scenario.robots.iter_mut().zip(levels) {
+                robot.level = level;
+            }
+        }
+        let path = self.layout.clone().or_else(|| scenario.layout.clone());
+        let (layout, layout_origin) = match &path {
+            Some(p) => (Layout::load(p)?, p.display().to_string()),
+            None => (
+                Layout::default_small(),
+                "built-in small (scenarios/layouts/small.toml)".to_string(),
+            ),
+        };
+        let ticks = self.ticks.unwrap_or(scenario.horizon);
+        Ok(ResolvedEpisode {
+            scenario,
+            layout,
+            layout_origin,
+            layout_path: path,
+            ticks,
+            seed: self.seed,
+        })
+    }
+
+    /// The flags again, as arguments for a child process.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Some(n) = self.scenario {
+            args.extend(["--scenario".into(), n.to_string()]);
+        }
+        if let Some(f) = &self.scenario_file {
+            args.extend(["--scenario-file".into(), f.display().to_string()]);
+        }
+        if let Some(l) = &self.layout {
+            args.extend(["--layout".into(), l.display().to_string()]);
+        }
+        if let Some([y, r]) = self.levels {
+            args.extend(["--levels".into(), format!("{y},{r}")]);
+        }
+        if let Some(t) = self.ticks {
+            args.extend(["--ticks".into(), t.to_string()]);
+        }
+        args.extend(["--seed".into(), self.seed.to_string()]);
+        args
+    }
+}
+
+/// A level 0..3.
+pub fn parse_level(text: &str) -> Result<u8, String> {
+    let max = crate::scenario::MAX_LEVEL;
+    let n: i64 = text.trim().parse().map_err(|_| format!("`{text}` is not a level"))?;
+    u8::try_from(n)
+        .ok()
+        .filter(|&l| l <= max)
+        .ok_or_else(|| format!("level {n} is outside 0..{max}"))
+}
+
+/// `LY,LR`: yellow's and red's levels.
+pub fn parse_levels(text: &str) -> Result<[u8; 2], String> {
+    match text.split(',').collect::<Vec<_>>().as_slice() {
+        [y, r] => Ok([parse_level(y)?, parse_level(r)?]),
+        _ => Err(format!("expected two levels LY,LR, got `{text}`")),
+    }
+}

@@ -22,7 +22,7 @@ pub use cell::{Action, Cell};
 pub use distance::DistanceTables;
 pub use dynamics::{ClashDraw, Outcome, Outcomes, step, successor_indices};
 pub use entity::{Landmark, Object};
-pub use episode::{Episode, TickOutcome};
+pub use episode::{Episode, EpisodeArgs, ResolvedEpisode, TickOutcome};
 pub use goal::Goal;
 pub use input_error::InputError;
 pub use layout::Layout;

@@ -159,3 +159,32 @@ impl RecordWriter {
         self.out.flush()
     }
 }
+
+impl Header {
+    /// The header of `episode`, planned with `parameters`.
+    pub fn new(episode: &crate::ResolvedEpisode, parameters: Parameters) -> Header {
+        let robots = &episode.scenario.robots;
+        Header {
+            kind: "header".into(),
+            record_version: RECORD_VERSION,
+            writer: format!("lsmdp {}", env!("CARGO_PKG_VERSION")),
+            scenario: episode.scenario.name.clone(),
+            layout: episode.layout_origin.clone(),
+            levels: [robots[0].level, robots[1].level],
+            goals: robots
+                .each_ref()
+                .map(|r| r.goals.iter().map(|g| g.to_string()).collect()),
+            social: robots
+                .each_ref()
+                .map(|r| r.social.iter().map(|g| g.to_string()).collect()),
+            ticks: episode.ticks,
+            seed: episode.seed,
+            parameters,
+        }
+    }
+}
+
+/// Parses [`Parameters`] from the JSON a launcher hands a world process.
+pub fn parse_parameters(text: &str) -> Result<Parameters, String> {
+    serde_json::from_str(text).map_err(|e| format!("not record parameters: {e}"))
+}

@@ -135,6 +135,14 @@ impl Layout {
         }
     }
 
+    /// The state as the eight numbers `x0,y0,x1,y1,xw,yw,xl,yl` of records and messages.
+    pub fn state_flat(&self, state: &State) -> [u8; 8] {
+        let xy = self.state_xy(state);
+        [
+            xy[0][0], xy[0][1], xy[1][0], xy[1][1], xy[2][0], xy[2][1], xy[3][0], xy[3][1],
+        ]
+    }
+
     /// The state's coordinates `[x, y]` per entity, in state order.
     pub fn state_xy(&self, state: &State) -> [[u8; 2]; 4] {
         state.entities().map(|c| {

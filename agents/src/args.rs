@@ -1,0 +1,129 @@
+//! Planner flags, shared by `lsmdp play`, `solve`, `bench`, `run` and the
+//! agent process.
+
+use solver::reward::{BETA, GAMMA, MOVE_COST};
+use world::record::Parameters;
+
+use crate::social::PlannerConfig;
+
+/// Value-iteration and threading flags (also the `[planner]` of launch files).
+#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerArgs {
+    /// Value iteration stops when max|ΔV| < TOL ...
+    #[arg(long, default_value_t = PlannerConfig::default().tol, value_parser = parse_tol)]
+    pub tol: f32,
+    /// ... or after this many sweeps.
+    #[arg(long, default_value_t = PlannerConfig::default().max_sweeps, value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_sweeps: u32,
+    /// Solver threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// Pruning flags (`play` and `run`; `solve` is exact; the `[pruning]` of launch files).
+#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PruneArgs {
+    /// Hypotheses whose posterior falls below this are pruned.
+    #[arg(long, default_value_t = PlannerConfig::default().prune_threshold, value_parser = parse_probability)]
+    pub prune: f64,
+    /// At most this many hypotheses per belief node are kept (ties at the cut too; 48 = all).
+    #[arg(long, default_value_t = PlannerConfig::default().top_k as u64, value_parser = clap::value_parser!(u64).range(1..))]
+    pub top_k: u64,
+}
+
+impl Default for PlannerArgs {
+    fn default() -> PlannerArgs {
+        let c = PlannerConfig::default();
+        PlannerArgs {
+            tol: c.tol,
+            max_sweeps: c.max_sweeps,
+            threads: 0,
+        }
+    }
+}
+
+impl Default for PruneArgs {
+    fn default() -> PruneArgs {
+        let c = PlannerConfig::default();
+        PruneArgs {
+            prune: c.prune_threshold,
+            top_k: c.top_k as u64,
+        }
+    }
+}
+
+impl PlannerArgs {
+    /// The planner settings, exact (no pruning) unless `prune` is given.
+    pub fn config(&self, prune: Option<&PruneArgs>) -> PlannerConfig {
+        let exact = PlannerConfig {
+            tol: self.tol,
+            max_sweeps: self.max_sweeps,
+            ..PlannerConfig::default()
+        }
+        .exact();
+        match prune {
+            None => exact,
+            Some(p) => PlannerConfig {
+                prune_threshold: p.prune,
+                top_k: usize::try_from(p.top_k).unwrap_or(usize::MAX),
+                ..exact
+            },
+        }
+    }
+
+    /// The flags again, as arguments for a child process.
+    pub fn to_args(&self) -> Vec<String> {
+        vec![
+            "--tol".into(),
+            self.tol.to_string(),
+            "--max-sweeps".into(),
+            self.max_sweeps.to_string(),
+            "--threads".into(),
+            self.threads.to_string(),
+        ]
+    }
+}
+
+impl PruneArgs {
+    /// The flags again, as arguments for a child process.
+    pub fn to_args(&self) -> Vec<String> {
+        vec![
+            "--prune".into(),
+            self.prune.to_string(),
+            "--top-k".into(),
+            self.top_k.to_string(),
+        ]
+    }
+}
+
+impl PlannerConfig {
+    /// What a record's header says of these settings, solving on `backend`.
+    pub fn record_parameters(&self, backend: &str) -> Parameters {
+        Parameters {
+            gamma: GAMMA,
+            beta: BETA,
+            move_cost: MOVE_COST,
+            tol: self.tol,
+            max_sweeps: self.max_sweeps,
+            prune_threshold: self.prune_threshold,
+            top_k: self.top_k as u64,
+            backend: backend.to_string(),
+        }
+    }
+}
+
+fn parse_tol(text: &str) -> Result<f32, String> {
+    match text.parse::<f32>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+        _ => Err(format!("`{text}` is not a tolerance (a number >= 0)")),
+    }
+}
+
+fn parse_probability(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(p) if (0.0..1.0).contains(&p) => Ok(p),
+        _ => Err(format!("`{text}` is not a threshold in [0, 1)")),
+    }
+}

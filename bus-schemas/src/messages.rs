@@ -1,0 +1,252 @@
+//! The messages. Bump [`SCHEMA_VERSION`] whenever any of them changes.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The version of every message below, announced in each [`Hello`].
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Marks a [`Hello`] as ours, whatever its version.
+pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
+
+/// The most hypotheses a mixture may combine (all 48 of DESIGN.md §5).
+pub const MAX_MIXTURE: usize = 48;
+
+/// The most states one solve request may ask Q for.
+pub const MAX_QUERY: usize = 4;
+
+/// The most requests in one solve batch.
+pub const MAX_BATCH: usize = 64;
+
+/// The most ticks the world keeps for late joiners (its episode horizon cap).
+pub const MAX_HISTORY: usize = 1024;
+
+/// What kind of process says hello.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Role {
+    /// The world process.
+    World = 1,
+    /// The solver process.
+    Solver = 2,
+    /// A robot.
+    Agent = 3,
+}
+
+impl Role {
+    /// The role of a [`Hello::role`] number.
+    pub fn from_u32(n: u32) -> Option<Role> {
+        [Role::World, Role::Solver, Role::Agent]
+            .into_iter()
+            .find(|r| *r as u32 == n)
+    }
+}
+
+/// Sent once by every process when its ports are open: the ready handshake.
+/// Its layout never changes, so any version can read any other's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::Hello")]
+pub struct Hello {
+    /// [`HELLO_MAGIC`].
+    pub magic: u32,
+    /// The sender's [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// [`Role`] as a number.
+    pub role: u32,
+    /// The robot, for agents.
+    pub robot: u32,
+    /// The sender's process id.
+    pub pid: u32,
+}
+
+/// Launcher to every process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::Command")]
+pub struct Command {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// [`Command::START`] or [`Command::STOP`].
+    pub command: u32,
+}
+
+impl Command {
+    /// The world starts ticking.
+    pub const START: u32 = 1;
+    /// Everyone exits cleanly.
+    pub const STOP: u32 = 2;
+}
+
+/// The world each tick: the state robots act in and what happened last tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::WorldState")]
+pub struct WorldState {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// The tick about to be played (the horizon when `done`).
+    pub tick: u32,
+    /// Ticks in the episode.
+    pub horizon: u32,
+    /// `x0,y0,x1,y1,xw,yw,xl,yl`.
+    pub state: [u8; 8],
+    /// The joint action of the previous tick (tick 0: stays).
+    pub last_actions: [u8; 2],
+    /// Whether each robot's last action was the world's default (it did not answer).
+    pub defaulted: [u8; 2],
+    /// 1 when the episode is over: no action is wanted for `tick`.
+    pub done: u8,
+    /// Unused; keeps the layout explicit.
+    pub reserved: [u8; 3],
+}
+
+/// A robot's action for one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::Action")]
+pub struct ActionMsg {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// Which robot sends it (must match the service).
+    pub robot: u32,
+    /// The tick it is for (must be the current one).
+    pub tick: u32,
+    /// 0 stay, 1 up, 2 down, 3 left, 4 right.
+    pub action: u32,
+}
+
+/// What a robot believes after a tick, published for anyone to watch.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::Telemetry")]
+pub struct Telemetry {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// The robot.
+    pub robot: u32,
+    /// The tick whose joint action the belief has taken in.
+    pub tick: u32,
+    /// [`Telemetry::SOCIAL`], [`Telemetry::SCRIPTED`] or [`Telemetry::HUMAN`].
+    pub kind: u32,
+    /// Its level of reasoning.
+    pub level: u32,
+    /// 1 when the belief fields hold a belief (level ≥ 1).
+    pub has_belief: u32,
+    /// Hypotheses still held.
+    pub held: u32,
+    /// Solve requests made for this tick.
+    pub solves_asked: u32,
+    /// Of those, answered from the solver's cache.
+    pub solves_cached: u32,
+    /// Unused; keeps the layout explicit.
+    pub reserved: u32,
+    /// `P(g ∈ G̃)` per goal.
+    pub goals: [f64; 3],
+    /// Per grounding goal, the distribution over the six interaction types.
+    pub interactions: [[f64; 6]; 3],
+}
+
+impl Telemetry {
+    /// A planning robot with beliefs.
+    pub const SOCIAL: u32 = 1;
+    /// A robot playing a plan file.
+    pub const SCRIPTED: u32 = 2;
+    /// A robot driven from a keyboard.
+    pub const HUMAN: u32 = 3;
+}
+
+/// One value-iteration problem (the solver crate's `SolveRequest`).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::SolveRequest")]
+pub struct SolveRequestMsg {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// The planning robot.
+    pub robot: u32,
+    /// State part of its reward, coefficients of `b(·, g, k)`.
+    pub reward: [f32; 6],
+    /// Cost of one of its moves.
+    pub move_cost: f32,
+    /// Convergence tolerance.
+    pub tol: f32,
+    /// Sweep cap.
+    pub max_sweeps: u32,
+    /// 1 when `warm_start` names a table.
+    pub has_warm_start: u32,
+    /// The table to start from.
+    pub warm_start: u64,
+    /// Mixture entries used (0: a uniform opponent).
+    pub mixture_len: u32,
+    /// Query states used.
+    pub query_len: u32,
+    /// Mixture weights.
+    pub mixture_weights: [f32; MAX_MIXTURE],
+    /// Mixture tables.
+    pub mixture_tables: [u64; MAX_MIXTURE],
+    /// Dense state indices whose Q is wanted.
+    pub query: [u32; MAX_QUERY],
+}
+
+/// The answer to one [`SolveRequestMsg`].
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::SolveResult")]
+pub struct SolveResultMsg {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// [`SolveResultMsg::OK`] or an error.
+    pub status: u32,
+    /// The table solved (`OK`), or the table that does not exist (`UNKNOWN_TABLE`).
+    pub table: u64,
+    /// Sweeps it took.
+    pub sweeps: u32,
+    /// `max|ΔV|` of its last sweep.
+    pub residual: f32,
+    /// 1 when the cache answered.
+    pub cached: u32,
+    /// Query states answered.
+    pub query_len: u32,
+    /// Q per query state.
+    pub q: [[f32; 5]; MAX_QUERY],
+    /// Boltzmann policy per query state.
+    pub policy: [[f32; 5]; MAX_QUERY],
+}
+
+impl SolveResultMsg {
+    /// Solved.
+    pub const OK: u32 = 0;
+    /// A table the request names does not exist.
+    pub const UNKNOWN_TABLE: u32 = 1;
+    /// The request is invalid.
+    pub const INVALID: u32 = 2;
+    /// The solver is too busy; retry later.
+    pub const BUSY: u32 = 3;
+}
+
+/// The solver's counters, after every batch.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::SolverStats")]
+pub struct SolverStatsMsg {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// Unused; keeps the layout explicit.
+    pub reserved: u32,
+    /// Batches served.
+    pub batches: u64,
+    /// Requests received.
+    pub requests: u64,
+    /// Of those, answered from the cache.
+    pub cached: u64,
+    /// Requests refused.
+    pub errors: u64,
+    /// Sweeps run.
+    pub sweeps: u64,
+    /// Tables evicted.
+    pub evicted: u64,
+    /// Bytes of tables held.
+    pub table_bytes: u64,
+    /// Milliseconds the last batch took.
+    pub last_batch_ms: f64,
+}

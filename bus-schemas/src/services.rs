@@ -1,0 +1,305 @@
+//! Service names, their quality of service, and the ports each process opens.
+//! Every service is opened here and nowhere else.
+
+use std::fmt;
+use std::time::Duration;
+
+use iceoryx2::port::client::Client;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::messages::*;
+
+/// The iceoryx2 service flavour of every port: inter-process, one thread per port.
+pub type Ipc = ipc::Service;
+
+/// A publisher of `T`.
+pub type Pub<T> = Publisher<Ipc, T, ()>;
+
+/// A subscriber to `T`.
+pub type Sub<T> = Subscriber<Ipc, T, ()>;
+
+/// A robot's connection to the solver: batches of requests out, results back.
+pub type SolveClient = Client<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
+
+/// The solver's end of `solver/solve`.
+pub type SolveServer = Server<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
+
+/// The `solver/solve` service itself, from which both ends are made.
+type SolveService =
+    iceoryx2::service::port_factory::request_response::PortFactory<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
+
+/// Something on the bus went wrong: which service or port, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BusError(pub String);
+
+impl fmt::Display for BusError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BusError {}
+
+fn fail(what: &str) -> impl Fn(&dyn fmt::Debug) -> BusError + '_ {
+    move |e| BusError(format!("{what}: {e:?}"))
+}
+
+/// One process's membership of one run's bus.
+pub struct Bus {
+    node: Node<Ipc>,
+    prefix: String,
+    parent: u32,
+}
+
+impl Bus {
+    /// Joins the bus of the run with `prefix` as the process `name`.
+    /// The prefix keeps runs apart: letters, digits, `_`, `-` and `.`, at most 32.
+    pub fn join(prefix: &str, name: &str) -> Result<Bus, BusError> {
+        let valid = !prefix.is_empty()
+            && prefix.len() <= 32
+            && prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b"_-.".contains(&b));
+        if !valid {
+            return Err(BusError(format!(
+                "bus prefix `{prefix}` must be 1 to 32 letters, digits, `_`, `-` or `.`"
+            )));
+        }
+        // The defaults, not a config file: every process of a run must agree.
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
+        let node_name = NodeName::new(name).map_err(|e| fail("node name")(&e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            .create::<Ipc>()
+            .map_err(|e| fail("cannot join the bus")(&e))?;
+        Ok(Bus {
+            node,
+            prefix: prefix.to_string(),
+            parent: std::os::unix::process::parent_id(),
+        })
+    }
+
+    /// The run's prefix.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// Sleeps up to `timeout`; false once SIGINT or SIGTERM has arrived, or
+    /// the process that started this one has died (no process outlives its run).
+    pub fn wait(&self, timeout: Duration) -> bool {
+        self.node.wait(timeout).is_ok() && std::os::unix::process::parent_id() == self.parent
+    }
+
+    /// Frees what processes that died left on this run's bus.
+    pub fn cleanup_dead_nodes(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+
+    fn pubsub<T: fmt::Debug + ZeroCopySend>(
+        &self,
+        name: &str,
+        history: usize,
+        buffer: usize,
+        publishers: usize,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, BusError> {
+        let service_name = ServiceName::new(name).map_err(|e| fail(name)(&e))?;
+        self.node
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .history_size(history)
+            .subscriber_max_buffer_size(buffer)
+            .max_publishers(publishers)
+            .max_subscribers(16)
+            .max_nodes(32)
+            .open_or_create()
+            .map_err(|e| fail(&format!("cannot open service {name}"))(&e))
+    }
+
+    fn publisher<T: fmt::Debug + ZeroCopySend>(
+        &self,
+        name: &str,
+        history: usize,
+        buffer: usize,
+        publishers: usize,
+    ) -> Result<Pub<T>, BusError> {
+        self.pubsub::<T>(name, history, buffer, publishers)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| fail(&format!("cannot publish on {name}"))(&e))
+    }
+
+    fn subscriber<T: fmt::Debug + ZeroCopySend>(
+        &self,
+        name: &str,
+        history: usize,
+        buffer: usize,
+        publishers: usize,
+    ) -> Result<Sub<T>, BusError> {
+        self.pubsub::<T>(name, history, buffer, publishers)?
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| fail(&format!("cannot subscribe to {name}"))(&e))
+    }
+}
+
+// Services and their QoS: (name, history, subscriber buffer, publishers).
+// A restarted process adds a publisher before the dead one is cleaned up, and
+// tests add rogue publishers, so every service allows several.
+
+const WORLD_STATE: (&str, usize, usize, usize) = ("lsmdp/world/state", MAX_HISTORY, MAX_HISTORY, 4);
+const HELLO: (&str, usize, usize, usize) = ("lsmdp/control/hello", 64, 64, 32);
+const COMMAND: (&str, usize, usize, usize) = ("lsmdp/control/command", 0, 16, 4);
+const SOLVER_STATS: (&str, usize, usize, usize) = ("lsmdp/solver/stats", 1, 16, 4);
+const SOLVE: &str = "lsmdp/solver/solve";
+
+fn action(robot: usize) -> (String, usize, usize, usize) {
+    (format!("lsmdp/world/action/{robot}"), 0, 64, 8)
+}
+
+fn telemetry(robot: usize) -> (String, usize, usize, usize) {
+    (format!("lsmdp/agent/telemetry/{robot}"), 1, 64, 8)
+}
+
+impl Bus {
+    /// The world's state publisher; late joiners get the whole episode so far.
+    pub fn world_state_publisher(&self) -> Result<Pub<WorldState>, BusError> {
+        let (n, h, b, p) = WORLD_STATE;
+        self.publisher(n, h, b, p)
+    }
+
+    /// Subscribes to the world's states, history included.
+    pub fn world_state_subscriber(&self) -> Result<Sub<WorldState>, BusError> {
+        let (n, h, b, p) = WORLD_STATE;
+        self.subscriber(n, h, b, p)
+    }
+
+    /// Robot `robot`'s action publisher.
+    pub fn action_publisher(&self, robot: usize) -> Result<Pub<ActionMsg>, BusError> {
+        let (n, h, b, p) = action(robot);
+        self.publisher(&n, h, b, p)
+    }
+
+    /// The world's subscriber to robot `robot`'s actions.
+    pub fn action_subscriber(&self, robot: usize) -> Result<Sub<ActionMsg>, BusError> {
+        let (n, h, b, p) = action(robot);
+        self.subscriber(&n, h, b, p)
+    }
+
+    /// Robot `robot`'s telemetry publisher.
+    pub fn telemetry_publisher(&self, robot: usize) -> Result<Pub<Telemetry>, BusError> {
+        let (n, h, b, p) = telemetry(robot);
+        self.publisher(&n, h, b, p)
+    }
+
+    /// Subscribes to robot `robot`'s telemetry.
+    pub fn telemetry_subscriber(&self, robot: usize) -> Result<Sub<Telemetry>, BusError> {
+        let (n, h, b, p) = telemetry(robot);
+        self.subscriber(&n, h, b, p)
+    }
+
+    /// The ready handshake, sent once by each process.
+    pub fn hello_publisher(&self) -> Result<Pub<Hello>, BusError> {
+        let (n, h, b, p) = HELLO;
+        self.publisher(n, h, b, p)
+    }
+
+    /// The launcher's view of the handshakes.
+    pub fn hello_subscriber(&self) -> Result<Sub<Hello>, BusError> {
+        let (n, h, b, p) = HELLO;
+        self.subscriber(n, h, b, p)
+    }
+
+    /// The launcher's commands.
+    pub fn command_publisher(&self) -> Result<Pub<Command>, BusError> {
+        let (n, h, b, p) = COMMAND;
+        self.publisher(n, h, b, p)
+    }
+
+    /// A process's subscriber to the launcher's commands.
+    pub fn command_subscriber(&self) -> Result<Sub<Command>, BusError> {
+        let (n, h, b, p) = COMMAND;
+        self.subscriber(n, h, b, p)
+    }
+
+    /// The solver's counters.
+    pub fn stats_publisher(&self) -> Result<Pub<SolverStatsMsg>, BusError> {
+        let (n, h, b, p) = SOLVER_STATS;
+        self.publisher(n, h, b, p)
+    }
+
+    /// Watches the solver's counters.
+    pub fn stats_subscriber(&self) -> Result<Sub<SolverStatsMsg>, BusError> {
+        let (n, h, b, p) = SOLVER_STATS;
+        self.subscriber(n, h, b, p)
+    }
+
+    fn solve_service(&self) -> Result<SolveService, BusError> {
+        let name = ServiceName::new(SOLVE).map_err(|e| fail(SOLVE)(&e))?;
+        self.node
+            .service_builder(&name)
+            .request_response::<[SolveRequestMsg], [SolveResultMsg]>()
+            .max_clients(16)
+            .max_servers(4)
+            .max_nodes(32)
+            .max_active_requests_per_client(2)
+            .max_response_buffer_size(2)
+            .open_or_create()
+            .map_err(|e| fail(&format!("cannot open service {SOLVE}"))(&e))
+    }
+
+    /// A robot's client of the solver.
+    pub fn solve_client(&self) -> Result<SolveClient, BusError> {
+        self.solve_service()?
+            .client_builder()
+            .initial_max_slice_len(MAX_BATCH)
+            .create()
+            .map_err(|e| fail("cannot create a solver client")(&e))
+    }
+
+    /// The solver's server.
+    pub fn solve_server(&self) -> Result<SolveServer, BusError> {
+        self.solve_service()?
+            .server_builder()
+            .initial_max_slice_len(MAX_BATCH)
+            .create()
+            .map_err(|e| fail("cannot create the solver server")(&e))
+    }
+
+    /// Announces this process as ready, with this build's schema version
+    /// (or, for tests of the refusal, the version in `LSMDP_TEST_SCHEMA_VERSION`).
+    /// Keep the returned publisher for the process's life: it holds the hello.
+    pub fn say_hello(&self, role: Role, robot: usize) -> Result<Pub<Hello>, BusError> {
+        let schema = std::env::var("LSMDP_TEST_SCHEMA_VERSION")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(SCHEMA_VERSION);
+        let hello = Hello {
+            magic: HELLO_MAGIC,
+            schema,
+            role: role as u32,
+            robot: robot as u32,
+            pid: std::process::id(),
+        };
+        let publisher = self.hello_publisher()?;
+        send(&publisher, hello, "lsmdp/control/hello")?;
+        Ok(publisher)
+    }
+}
+
+/// Publishes one value by copy.
+pub fn send<T: fmt::Debug + ZeroCopySend>(publisher: &Pub<T>, value: T, service: &str) -> Result<(), BusError> {
+    publisher
+        .send_copy(value)
+        .map(|_| ())
+        .map_err(|e| fail(&format!("cannot send on {service}"))(&e))
+}
+
+/// The refusal of a process that speaks another schema, or `None` if it is ours.
+pub fn check_schema(who: &str, schema: u32) -> Option<String> {
+    (schema != SCHEMA_VERSION)
+        .then(|| format!("{who} speaks bus schema version {schema}, this build speaks version {SCHEMA_VERSION}"))
+}

@@ -1,0 +1,183 @@
+//! Launch files: which processes a run starts, their kinds and arguments, and
+//! how each is restarted. `lsmdp run` builds one from its flags; `lsmdp launch`
+//! reads one (see `launch/examples/`).
+
+use std::path::{Path, PathBuf};
+
+use agents::args::{PlannerArgs, PruneArgs};
+use serde::{Deserialize, Serialize};
+use world::{EpisodeArgs, InputError};
+
+/// The default deadline for a robot's action, in ms: long enough for a
+/// level-2 robot's first tick on the small world on two cores.
+pub const DEFAULT_DEADLINE_MS: u64 = 600_000;
+
+/// A whole run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchFile {
+    /// Which episode.
+    #[serde(default)]
+    pub episode: EpisodeArgs,
+    /// Value iteration.
+    #[serde(default)]
+    pub planner: PlannerArgs,
+    /// Hypothesis pruning.
+    #[serde(default)]
+    pub pruning: PruneArgs,
+    /// How long the world waits for each action, in ms.
+    #[serde(default = "default_deadline")]
+    pub deadline_ms: u64,
+    /// The processes.
+    #[serde(rename = "process")]
+    pub processes: Vec<ProcessSpec>,
+}
+
+fn default_deadline() -> u64 {
+    DEFAULT_DEADLINE_MS
+}
+
+/// One process of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessSpec {
+    /// Its name in logs and reports (`yellow.log`, "yellow was killed ...").
+    pub name: String,
+    /// What it is.
+    pub kind: Kind,
+    /// The robot, for agents: 0 (yellow) or 1 (red).
+    #[serde(default)]
+    pub robot: Option<u8>,
+    /// What happens when it fails.
+    #[serde(default)]
+    pub restart: Restart,
+    /// Restarts allowed with `on-failure`.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// Extra arguments.
+    #[serde(default)]
+    pub args: Vec<String>,
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+
+/// The kinds of process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// `lsmdp-solver`.
+    Solver,
+    /// `lsmdp-world`.
+    World,
+    /// `lsmdp-agent`, the social robot.
+    Social,
+}
+
+/// A process's restart policy.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// A failure is final.
+    #[default]
+    Never,
+    /// Restart after a failure, up to `max_restarts` times.
+    OnFailure,
+}
+
+impl LaunchFile {
+    /// The default run: a solver, a world, and a social robot per colour,
+    /// robots and solver restarted on failure.
+    pub fn standard(episode: EpisodeArgs, planner: PlannerArgs, pruning: PruneArgs, deadline_ms: u64) -> LaunchFile {
+        let process = |name: &str, kind, robot, restart| ProcessSpec {
+            name: name.into(),
+            kind,
+            robot,
+            restart,
+            max_restarts: default_max_restarts(),
+            args: Vec::new(),
+        };
+        LaunchFile {
+            episode,
+            planner,
+            pruning,
+            deadline_ms,
+            processes: vec![
+                process("solver", Kind::Solver, None, Restart::OnFailure),
+                process("world", Kind::World, None, Restart::Never),
+                process("yellow", Kind::Social, Some(0), Restart::OnFailure),
+                process("red", Kind::Social, Some(1), Restart::OnFailure),
+            ],
+        }
+    }
+
+    /// Reads a launch file; relative paths in it are taken from its folder.
+    pub fn load(path: &Path) -> Result<LaunchFile, InputError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| InputError::unreadable(&origin, &e))?;
+        let mut file: LaunchFile = toml::from_str(&text).map_err(|e| InputError::from_toml(&origin, &text, &e))?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let anchor = |p: &mut Option<PathBuf>| {
+            if let Some(p) = p.as_mut().filter(|p| p.is_relative()) {
+                *p = dir.join(&*p);
+            }
+        };
+        anchor(&mut file.episode.scenario_file);
+        anchor(&mut file.episode.layout);
+        file.check().map_err(|problem| InputError {
+            origin,
+            line: None,
+            problem,
+        })?;
+        Ok(file)
+    }
+
+    /// Exactly one solver and one world, one robot of each colour, distinct names.
+    pub fn check(&self) -> Result<(), String> {
+        let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
+        if count(Kind::Solver) != 1 || count(Kind::World) != 1 {
+            return Err("a run needs exactly one solver and one world process".into());
+        }
+        for robot in 0..2 {
+            let n = self
+                .processes
+                .iter()
+                .filter(|p| p.kind == Kind::Social && p.robot == Some(robot))
+                .count();
+            if n != 1 {
+                return Err(format!("a run needs exactly one robot {robot} process, found {n}"));
+            }
+        }
+        if let Some(p) = self
+            .processes
+            .iter()
+            .find(|p| p.kind == Kind::Social && p.robot.is_none_or(|r| r > 1))
+        {
+            return Err(format!("process {} is a robot and needs robot = 0 or 1", p.name));
+        }
+        if let Some(p) = self.processes.iter().find(|p| {
+            p.name.is_empty()
+                || !p
+                    .name
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        }) {
+            return Err(format!("process name `{}` must be letters, digits, `_` or `-`", p.name));
+        }
+        if let Some(levels) = self.episode.levels {
+            for level in levels {
+                world::episode::parse_level(&level.to_string()).map_err(|e| format!("episode.levels: {e}"))?;
+            }
+        }
+        if self.episode.ticks == Some(0) {
+            return Err("episode.ticks must be at least 1".into());
+        }
+        let mut names: Vec<&str> = self.processes.iter().map(|p| p.name.as_str()).collect();
+        names.sort();
+        if names.windows(2).any(|w| w[0] == w[1]) {
+            return Err("process names must be distinct".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,371 @@
+//! Runs a [`LaunchFile`]: starts every process on a private bus prefix, waits
+//! for each one's ready handshake, starts the world, shows one line per tick,
+//! restarts what its policy says to restart, and stops everything cleanly —
+//! at the end, on Ctrl-C or SIGTERM, or when a process it cannot do without
+//! fails. Every process's stderr and stdout go to `DIR/<name>.log`; the world
+//! writes the record to `DIR/record.jsonl`.
+
+use std::fs::File;
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow, bail};
+use bus_schemas::{Bus, Command as BusCommand, HELLO_MAGIC, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState};
+use bus_schemas::{Hello, check_schema, send};
+use world::entity::ROBOT_NAMES;
+
+use crate::cli::emit;
+use crate::launch_file::{Kind, LaunchFile, ProcessSpec, Restart};
+
+/// How long a process may take to say hello.
+const READY_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// How long processes get to exit after the stop command.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+
+/// One supervised process.
+struct Managed {
+    spec: ProcessSpec,
+    args: Vec<String>,
+    child: Option<Child>,
+    restarts: u32,
+}
+
+/// How a run ended.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Ending {
+    /// The episode completed.
+    Completed,
+    /// Stopped by a signal.
+    Interrupted,
+}
+
+/// What the supervisor listens to.
+struct Ears {
+    hello: Sub<Hello>,
+    states: Sub<WorldState>,
+    telemetry: [Sub<Telemetry>; 2],
+}
+
+/// Runs `file`, writing logs and the record into `out`.
+pub fn run(file: &LaunchFile, out: &Path) -> anyhow::Result<Ending> {
+    file.check().map_err(|e| anyhow!("launch file: {e}"))?;
+    let episode = file.episode.resolve().map_err(|e| anyhow!("{e}"))?;
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the run folder", out.display()))?;
+    let prefix = format!("lsmdp_{}_{}", std::process::id(), unique_suffix());
+    let bus = Bus::join(&prefix, "launcher")?;
+    let ears = Ears {
+        hello: bus.hello_subscriber()?,
+        states: bus.world_state_subscriber()?,
+        telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
+    };
+    let commands = bus.command_publisher()?;
+    let bin_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let parameters = file.planner.config(Some(&file.pruning)).record_parameters("cpu");
+    let mut managed: Vec<Managed> = file
+        .processes
+        .iter()
+        .map(|spec| Managed {
+            args: arguments(file, spec, &prefix, out, &episode, &parameters),
+            spec: spec.clone(),
+            child: None,
+            restarts: 0,
+        })
+        .collect();
+    // Solver, then world, then robots: each listens before the next speaks.
+    managed.sort_by_key(|m| m.spec.kind as u8);
+    emit(&format!(
+        "lsmdp run: {} on {}, levels {},{}, {} ticks; logs and record in {}\n",
+        episode.scenario.name,
+        episode.layout_origin,
+        episode.scenario.robots[0].level,
+        episode.scenario.robots[1].level,
+        episode.ticks,
+        out.display()
+    ))?;
+    let result = supervise(&bus, &ears, &commands, &mut managed, &bin_dir, out)
+        .map_err(|e| anyhow::Error::new(crate::cli::Failed(format!("{e:#}"))));
+    let _ = send(
+        &commands,
+        BusCommand {
+            schema: SCHEMA_VERSION,
+            command: BusCommand::STOP,
+        },
+        "lsmdp/control/command",
+    );
+    stop_all(&mut managed);
+    bus.cleanup_dead_nodes();
+    result
+}
+
+fn supervise(
+    bus: &Bus,
+    ears: &Ears,
+    commands: &bus_schemas::Pub<BusCommand>,
+    managed: &mut [Managed],
+    bin_dir: &Path,
+    out: &Path,
+) -> anyhow::Result<Ending> {
+    for m in managed.iter_mut() {
+        spawn(m, bin_dir, out)?;
+        wait_ready(bus, ears, m, out)?;
+    }
+    let start = BusCommand {
+        schema: SCHEMA_VERSION,
+        command: BusCommand::START,
+    };
+    send(commands, start, "lsmdp/control/command")?;
+    let mut progress = Progress::default();
+    loop {
+        if !bus.wait(Duration::from_millis(10)) {
+            emit("lsmdp run: interrupted; stopping every process\n")?;
+            return Ok(Ending::Interrupted);
+        }
+        progress.take_in(ears)?;
+        for m in managed.iter_mut() {
+            let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() else {
+                continue;
+            };
+            m.child = None;
+            if m.spec.kind == Kind::World && status.success() {
+                progress.take_in(ears)?;
+                progress.flush()?;
+                return Ok(Ending::Completed);
+            }
+            emit(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
+            bus.cleanup_dead_nodes();
+            if m.spec.restart == Restart::OnFailure && m.restarts < m.spec.max_restarts {
+                m.restarts += 1;
+                emit(&format!(
+                    "lsmdp run: restarting {} ({} of {})\n",
+                    m.spec.name, m.restarts, m.spec.max_restarts
+                ))?;
+                spawn(m, bin_dir, out)?;
+            } else if m.spec.kind != Kind::Social {
+                bail!(
+                    "{} {}; see {}",
+                    m.spec.name,
+                    describe(status),
+                    log_path(out, &m.spec).display()
+                );
+            }
+        }
+    }
+}
+
+/// The per-tick lines: a tick is shown once both robots' beliefs after it
+/// have arrived, or the next tick has begun without them.
+#[derive(Default)]
+struct Progress {
+    /// The world state that closed the tick waiting to be shown.
+    waiting: Option<WorldState>,
+    beliefs: [Option<Telemetry>; 2],
+}
+
+impl Progress {
+    fn take_in(&mut self, ears: &Ears) -> anyhow::Result<()> {
+        for (r, sub) in ears.telemetry.iter().enumerate() {
+            while let Some(t) = sub.receive()? {
+                self.beliefs[r] = Some(*t);
+            }
+        }
+        while let Some(s) = ears.states.receive()? {
+            self.flush()?;
+            self.waiting = (s.tick > 0).then_some(*s);
+        }
+        let closed = |w: &WorldState| self.beliefs.iter().all(|b| b.is_some_and(|b| b.tick + 1 == w.tick));
+        if self.waiting.as_ref().is_some_and(closed) {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Shows the waiting tick, with whatever beliefs arrived for it.
+    fn flush(&mut self) -> anyhow::Result<()> {
+        let Some(s) = self.waiting.take() else { return Ok(()) };
+        let mut line = format!("tick {:>3}", s.tick - 1);
+        for (name, (&a, &d)) in ROBOT_NAMES.iter().zip(s.last_actions.iter().zip(&s.defaulted)) {
+            let action = world::Action::from_index(a).map_or("?", |a| a.name());
+            let default = if d != 0 { " (no answer: stays)" } else { "" };
+            line.push_str(&format!("  {name} {action:<5}{default}"));
+        }
+        for (r, t) in self.beliefs.iter().enumerate() {
+            if let Some(t) = t.filter(|t| t.has_belief != 0 && t.tick + 1 == s.tick) {
+                let (g, p) = world::Goal::ALL
+                    .iter()
+                    .map(|g| (g.name(), t.goals[g.index()]))
+                    .fold(("", f64::MIN), |best, x| if x.1 > best.1 { x } else { best });
+                line.push_str(&format!(
+                    " | {} thinks {} wants {g} ({p:.2})",
+                    ROBOT_NAMES[r],
+                    ROBOT_NAMES[1 - r]
+                ));
+            }
+        }
+        line.push('\n');
+        Ok(emit(&line)?)
+    }
+}
+
+/// The command line of a process of `file`.
+fn arguments(
+    file: &LaunchFile,
+    spec: &ProcessSpec,
+    prefix: &str,
+    out: &Path,
+    episode: &world::ResolvedEpisode,
+    parameters: &world::record::Parameters,
+) -> Vec<String> {
+    let mut args = vec!["--prefix".to_string(), prefix.to_string()];
+    match spec.kind {
+        Kind::Solver => {
+            if let Some(layout) = &episode.layout_path {
+                args.extend(["--layout".into(), layout.display().to_string()]);
+            }
+            args.extend(["--threads".into(), file.planner.threads.to_string()]);
+        }
+        Kind::World => {
+            args.extend(file.episode.to_args());
+            args.extend([
+                "--out".into(),
+                out.join("record.jsonl").display().to_string(),
+                "--deadline-ms".into(),
+                file.deadline_ms.to_string(),
+                "--parameters".into(),
+                serde_json_string(parameters),
+            ]);
+        }
+        Kind::Social => {
+            args.extend(["--robot".into(), spec.robot.unwrap_or(0).to_string()]);
+            args.extend(file.episode.to_args());
+            args.extend(file.planner.to_args());
+            args.extend(file.pruning.to_args());
+        }
+    }
+    args.extend(spec.args.iter().cloned());
+    args
+}
+
+fn serde_json_string(parameters: &world::record::Parameters) -> String {
+    serde_json::to_string(parameters).expect("parameters serialise")
+}
+
+fn binary(kind: Kind) -> &'static str {
+    match kind {
+        Kind::Solver => "lsmdp-solver",
+        Kind::World => "lsmdp-world",
+        Kind::Social => "lsmdp-agent",
+    }
+}
+
+fn log_path(out: &Path, spec: &ProcessSpec) -> PathBuf {
+    out.join(format!("{}.log", spec.name))
+}
+
+fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
+    let exe = bin_dir.join(binary(m.spec.kind));
+    if !exe.exists() {
+        bail!(
+            "{} is missing (build the workspace: cargo build --release --workspace)",
+            exe.display()
+        );
+    }
+    let log_file = log_path(out, &m.spec);
+    let log = File::options()
+        .create(true)
+        .append(true)
+        .open(&log_file)
+        .with_context(|| format!("{}: cannot open the log", log_file.display()))?;
+    let child = Command::new(&exe)
+        .args(&m.args)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
+        .with_context(|| format!("cannot start {}", exe.display()))?;
+    m.child = Some(child);
+    Ok(())
+}
+
+/// Waits for `m`'s hello, refusing one from another schema.
+fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Result<()> {
+    let role = match m.spec.kind {
+        Kind::Solver => Role::Solver,
+        Kind::World => Role::World,
+        Kind::Social => Role::Agent,
+    };
+    let robot = u32::from(m.spec.robot.unwrap_or(0));
+    let started = Instant::now();
+    while started.elapsed() < READY_TIMEOUT {
+        while let Some(h) = ears.hello.receive()? {
+            if h.magic != HELLO_MAGIC
+                || Role::from_u32(h.role) != Some(role)
+                || (role == Role::Agent && h.robot != robot)
+            {
+                continue;
+            }
+            if let Some(refusal) = check_schema(&format!("{} (pid {})", m.spec.name, h.pid), h.schema) {
+                bail!("{refusal}; refusing to run it");
+            }
+            return Ok(());
+        }
+        if let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() {
+            let log = log_path(out, &m.spec);
+            let last = std::fs::read_to_string(&log).unwrap_or_default();
+            let last = last.lines().last().unwrap_or("").to_string();
+            bail!("{} {} before it was ready: {last}", m.spec.name, describe(status));
+        }
+        if !bus.wait(Duration::from_millis(5)) {
+            bail!("interrupted while starting {}", m.spec.name);
+        }
+    }
+    bail!(
+        "{} did not say it was ready within {} s",
+        m.spec.name,
+        READY_TIMEOUT.as_secs()
+    )
+}
+
+/// "(pid N) exited with status 3" / "(pid N) was killed by signal 9".
+fn describe(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exited with status {code}"),
+        (None, Some(signal)) => format!("was killed by signal {signal}"),
+        _ => "ended".to_string(),
+    }
+}
+
+/// After the stop command: waits a moment, then kills whatever is left.
+fn stop_all(managed: &mut [Managed]) {
+    let started = Instant::now();
+    for m in managed.iter_mut() {
+        if let Some(child) = m.child.as_mut() {
+            while started.elapsed() < STOP_GRACE {
+                if matches!(child.try_wait(), Ok(Some(_))) {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if !matches!(child.try_wait(), Ok(Some(_))) {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+        m.child = None;
+    }
+}
+
+/// Distinguishes runs started by one process (tests start many).
+fn unique_suffix() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("{}{}", nanos % 100_000, COUNTER.fetch_add(1, Ordering::Relaxed))
+}

@@ -1,0 +1,184 @@
+//! `lsmdp-solver`: the one solver process every robot shares. A
+//! request-response server on `lsmdp/solver/solve` over the library's
+//! [`Solver`]: tables stay here, cached by content hash, evicted over a budget.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use bus_schemas::{
+    Bus, Command, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, SolverStatsMsg, send,
+};
+use clap::Parser;
+use solver::{Backend, CpuBackend, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId};
+use world::Layout;
+
+/// The shared value-iteration server.
+#[derive(Parser)]
+#[command(name = "lsmdp-solver", version)]
+struct Args {
+    /// The run's bus prefix.
+    #[arg(long)]
+    prefix: String,
+    /// The layout file [default: the built-in small world].
+    #[arg(long, value_name = "FILE")]
+    layout: Option<std::path::PathBuf>,
+    /// Solver threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Table memory budget in MiB.
+    #[arg(long, default_value_t = 2048)]
+    budget_mib: usize,
+}
+
+fn main() -> ExitCode {
+    let args = match Args::try_parse() {
+        Ok(a) => a,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
+    };
+    match serve(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("lsmdp-solver: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    let layout = match &args.layout {
+        Some(p) => Layout::load(p)?,
+        None => Layout::default_small(),
+    };
+    let bus = Bus::join(&args.prefix, "solver")?;
+    let server = bus.solve_server()?;
+    let stats_publisher = bus.stats_publisher()?;
+    let commands = bus.command_subscriber()?;
+    let mut solver = Solver::new(CpuBackend::new(&layout, args.threads)?, args.budget_mib << 20);
+    let _hello = bus.say_hello(Role::Solver, 0)?;
+    eprintln!(
+        "lsmdp-solver: serving {}x{} on {}, budget {} MiB",
+        layout.width(),
+        layout.height(),
+        solver.backend().describe(),
+        args.budget_mib
+    );
+    let (mut batches, mut errors) = (0u64, 0u64);
+    while bus.wait(Duration::from_millis(1)) {
+        while let Some(c) = commands.receive()? {
+            if c.command == Command::STOP {
+                eprintln!("lsmdp-solver: stop");
+                return Ok(());
+            }
+        }
+        while let Some(active) = server.receive()? {
+            let started = Instant::now();
+            let answers = match decode(active.payload()) {
+                Ok(requests) => match solver.solve_batch(&requests) {
+                    Ok(results) => results.iter().map(encode).collect(),
+                    Err(e) => {
+                        eprintln!("lsmdp-solver: refused a batch of {}: {e}", requests.len());
+                        vec![refusal(&e); requests.len()]
+                    }
+                },
+                Err(e) => {
+                    eprintln!("lsmdp-solver: refused a malformed batch: {e}");
+                    vec![refusal(&SolveError::Invalid(e)); active.payload().len()]
+                }
+            };
+            errors += answers.iter().filter(|a| a.status != SolveResultMsg::OK).count() as u64;
+            let response = active.loan_slice_uninit(answers.len())?;
+            response.write_from_slice(&answers).send()?;
+            batches += 1;
+            let s = solver.stats();
+            let stats = SolverStatsMsg {
+                schema: SCHEMA_VERSION,
+                reserved: 0,
+                batches,
+                requests: s.requests,
+                cached: s.cached,
+                errors,
+                sweeps: s.sweeps,
+                evicted: s.evicted,
+                table_bytes: solver.table_bytes() as u64,
+                last_batch_ms: started.elapsed().as_secs_f64() * 1e3,
+            };
+            send(&stats_publisher, stats, "lsmdp/solver/stats")?;
+        }
+    }
+    eprintln!("lsmdp-solver: terminated by signal");
+    Ok(())
+}
+
+/// The wire requests as the library's, checked.
+fn decode(batch: &[SolveRequestMsg]) -> Result<Vec<SolveRequest>, String> {
+    batch
+        .iter()
+        .map(|m| {
+            if m.schema != SCHEMA_VERSION {
+                return Err(format!(
+                    "schema version {} (this solver speaks {SCHEMA_VERSION})",
+                    m.schema
+                ));
+            }
+            let (mixture, query) = (m.mixture_len as usize, m.query_len as usize);
+            if mixture > MAX_MIXTURE || query > MAX_QUERY || m.robot > 1 {
+                return Err(format!("robot {}, mixture of {mixture}, {query} query states", m.robot));
+            }
+            let opponent = match mixture {
+                0 => Opponent::Uniform,
+                n => Opponent::Mixture(
+                    (0..n)
+                        .map(|i| (m.mixture_weights[i], TableId(m.mixture_tables[i])))
+                        .collect(),
+                ),
+            };
+            Ok(SolveRequest {
+                robot: m.robot as u8,
+                reward: m.reward,
+                move_cost: m.move_cost,
+                opponent,
+                warm_start: (m.has_warm_start != 0).then_some(TableId(m.warm_start)),
+                tol: m.tol,
+                max_sweeps: m.max_sweeps,
+                query_states: m.query[..query].to_vec(),
+            })
+        })
+        .collect()
+}
+
+fn encode(r: &SolveResult) -> SolveResultMsg {
+    let mut msg = empty(SolveResultMsg::OK, r.table.0);
+    msg.sweeps = r.sweeps;
+    msg.residual = r.residual;
+    msg.cached = u32::from(r.cached);
+    msg.query_len = r.q.len() as u32;
+    for (i, (q, p)) in r.q.iter().zip(&r.policy).enumerate() {
+        msg.q[i] = *q;
+        msg.policy[i] = *p;
+    }
+    msg
+}
+
+fn refusal(e: &SolveError) -> SolveResultMsg {
+    match e {
+        SolveError::UnknownTable(id) => empty(SolveResultMsg::UNKNOWN_TABLE, *id),
+        _ => empty(SolveResultMsg::INVALID, 0),
+    }
+}
+
+fn empty(status: u32, table: u64) -> SolveResultMsg {
+    SolveResultMsg {
+        schema: SCHEMA_VERSION,
+        status,
+        table,
+        sweeps: 0,
+        residual: 0.0,
+        cached: 0,
+        query_len: 0,
+        q: [[0.0; 5]; MAX_QUERY],
+        policy: [[0.0; 5]; MAX_QUERY],
+    }
+}

@@ -1,0 +1,232 @@
+//! `lsmdp-world`: the world process, the only writer of world state. It
+//! publishes the state every tick, collects one action per robot on that
+//! robot's own service until the tick's deadline (a robot that has not
+//! answered stays, and that is recorded), draws clashes from the run's seed,
+//! and writes the episode record, flushed every tick.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use bus_schemas::{ActionMsg, Bus, Command, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, send};
+use clap::Parser;
+use world::record::{Belief, Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
+use world::{Action, Episode, EpisodeArgs, TickOutcome};
+
+/// The world of a run.
+#[derive(Parser)]
+#[command(name = "lsmdp-world", version)]
+struct Args {
+    /// The run's bus prefix.
+    #[arg(long)]
+    prefix: String,
+    #[command(flatten)]
+    episode: EpisodeArgs,
+    /// Where to write the record.
+    #[arg(long, value_name = "FILE")]
+    out: std::path::PathBuf,
+    /// How long the world waits for each robot's action, in ms.
+    #[arg(long, default_value_t = 600_000)]
+    deadline_ms: u64,
+    /// The planner parameters to record in the header, as JSON.
+    #[arg(long, value_parser = parse_parameters)]
+    parameters: Parameters,
+    /// Start at once instead of waiting for the launcher's start command.
+    #[arg(long)]
+    no_wait: bool,
+}
+
+fn main() -> ExitCode {
+    let args = match Args::try_parse() {
+        Ok(a) => a,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(e.exit_code() as u8);
+        }
+    };
+    match run(&args) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(3),
+        Err(e) => {
+            eprintln!("lsmdp-world: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// What the world hears from robots.
+struct Inputs {
+    actions: [Sub<ActionMsg>; 2],
+    telemetry: [Sub<Telemetry>; 2],
+    commands: Sub<bus_schemas::Command>,
+}
+
+/// A tick played whose record line waits for the robots' beliefs.
+struct Played {
+    tick: u32,
+    actions: [Action; 2],
+    defaulted: [bool; 2],
+    outcome: TickOutcome,
+}
+
+/// Runs the episode; false when it was stopped before the end.
+fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
+    let episode = args.episode.resolve().map_err(|e| e.to_string())?;
+    let layout = episode.layout.clone();
+    let bus = Bus::join(&args.prefix, "world")?;
+    let states = bus.world_state_publisher()?;
+    let inputs = Inputs {
+        actions: [bus.action_subscriber(0)?, bus.action_subscriber(1)?],
+        telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
+        commands: bus.command_subscriber()?,
+    };
+    let mut record = RecordWriter::create(&args.out, &Header::new(&episode, args.parameters.clone()))
+        .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
+    let _hello = bus.say_hello(Role::World, 0)?;
+    if !args.no_wait && !wait_for_start(&bus, &inputs)? {
+        return Ok(false);
+    }
+    let deadline = Duration::from_millis(args.deadline_ms);
+    let mut world = Episode::new(&layout, episode.seed);
+    let mut played: Option<Played> = None;
+    for tick in 0..=episode.ticks {
+        let done = tick == episode.ticks;
+        let message = WorldState {
+            schema: SCHEMA_VERSION,
+            tick,
+            horizon: episode.ticks,
+            state: layout.state_flat(&world.state()),
+            last_actions: played.as_ref().map_or([0; 2], |p| p.actions.map(|a| a as u8)),
+            defaulted: played.as_ref().map_or([0; 2], |p| p.defaulted.map(u8::from)),
+            done: u8::from(done),
+            reserved: [0; 3],
+        };
+        send(&states, message, "lsmdp/world/state")?;
+        let Some((actions, beliefs)) = collect(&bus, &inputs, tick, done, played.is_some(), deadline)? else {
+            return Ok(false);
+        };
+        if let Some(p) = played.take() {
+            let line = Tick {
+                tick: p.tick,
+                state: layout.state_flat(&p.outcome.before),
+                actions: p.actions.map(|a| a as u8),
+                defaulted: p.defaulted,
+                next_state: layout.state_flat(&p.outcome.outcome.state),
+                clash: p.outcome.clash,
+                beliefs: beliefs.map(|t| t.and_then(belief)),
+                solves: beliefs.map(|t| {
+                    t.map_or(Solves::default(), |t| Solves {
+                        asked: t.solves_asked as usize,
+                        cached: t.solves_cached as usize,
+                    })
+                }),
+            };
+            record
+                .tick(&line)
+                .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
+        }
+        if done {
+            break;
+        }
+        let defaulted = actions.map(|a| a.is_none());
+        for (r, d) in defaulted.iter().enumerate() {
+            if *d {
+                eprintln!("lsmdp-world: robot {r} did not answer by the deadline of tick {tick}; it stays");
+            }
+        }
+        let actions = actions.map(|a| a.unwrap_or(Action::Stay));
+        let outcome = world.advance(actions);
+        played = Some(Played {
+            tick,
+            actions,
+            defaulted,
+            outcome,
+        });
+    }
+    eprintln!("lsmdp-world: episode complete, {} ticks", episode.ticks);
+    Ok(true)
+}
+
+/// Waits for the launcher's start; false on stop or a signal.
+fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error::Error>> {
+    while bus.wait(Duration::from_millis(1)) {
+        while let Some(c) = inputs.commands.receive()? {
+            match c.command {
+                Command::START => return Ok(true),
+                Command::STOP => return Ok(false),
+                _ => {}
+            }
+        }
+    }
+    Ok(false)
+}
+
+/// The robots' actions for `tick` and their beliefs after the previous tick,
+/// gathered until all are in or the deadline passes; `None` when stopped.
+#[allow(clippy::type_complexity)]
+fn collect(
+    bus: &Bus,
+    inputs: &Inputs,
+    tick: u32,
+    done: bool,
+    want_beliefs: bool,
+    deadline: Duration,
+) -> Result<Option<([Option<Action>; 2], [Option<Telemetry>; 2])>, Box<dyn std::error::Error>> {
+    let started = Instant::now();
+    let mut actions = [None; 2];
+    let mut beliefs = [None; 2];
+    loop {
+        for r in 0..2 {
+            while let Some(m) = inputs.actions[r].receive()? {
+                match check_action(&m, r, tick, done, actions[r].is_some()) {
+                    Ok(a) => actions[r] = Some(a),
+                    Err(why) => eprintln!("lsmdp-world: rejected an action on robot {r}'s service: {why}"),
+                }
+            }
+            while let Some(t) = inputs.telemetry[r].receive()? {
+                if want_beliefs && t.schema == SCHEMA_VERSION && t.robot as usize == r && t.tick + 1 == tick {
+                    beliefs[r] = Some(*t);
+                }
+            }
+        }
+        let have_actions = done || actions.iter().all(Option::is_some);
+        let have_beliefs = !want_beliefs || beliefs.iter().all(Option::is_some);
+        if (have_actions && have_beliefs) || started.elapsed() >= deadline {
+            return Ok(Some((actions, beliefs)));
+        }
+        while let Some(c) = inputs.commands.receive()? {
+            if c.command == Command::STOP {
+                return Ok(None);
+            }
+        }
+        if !bus.wait(Duration::from_millis(1)) {
+            return Ok(None);
+        }
+    }
+}
+
+/// An action message for robot `robot` at `tick`, or why it is refused.
+fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) -> Result<Action, String> {
+    if m.schema != SCHEMA_VERSION {
+        return Err(format!("bus schema {} (this world speaks {SCHEMA_VERSION})", m.schema));
+    }
+    if m.robot as usize != robot {
+        return Err(format!("it claims to be from robot {}", m.robot));
+    }
+    if m.tick < tick {
+        return Err(format!("tick {} is from the past (now {tick})", m.tick));
+    }
+    if m.tick > tick || done {
+        return Err(format!("tick {} is not the one being played ({tick})", m.tick));
+    }
+    if have {
+        return Err(format!("a second action for tick {tick}"));
+    }
+    u8::try_from(m.action)
+        .ok()
+        .and_then(Action::from_index)
+        .ok_or_else(|| format!("action {} is outside 0..4", m.action))
+}
+
+fn belief(t: Telemetry) -> Option<Belief> {
+    (t.has_belief != 0).then(|| Belief::from_marginals(t.goals, t.interactions, t.held as usize))
+}
