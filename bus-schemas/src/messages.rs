@@ -224,6 +224,19 @@ impl SolveResultMsg {
     pub const BUSY: u32 = 3;
 }
 
+/// Asks the solver for one of its tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("lsmdp::TableRequest")]
+pub struct TableRequest {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// Unused; keeps the layout explicit.
+    pub reserved: u32,
+    /// The table.
+    pub table: u64,
+}
+
 /// The solver's counters, after every batch.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]

@@ -27,6 +27,14 @@ pub type SolveClient = Client<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
 /// The solver's end of `solver/solve`.
 pub type SolveServer = Server<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
 
+/// A reader of the solver's tables: the answer is one `[f32]` slice in shared
+/// memory, the values of every valid state then their five policy entries
+/// (empty when the table does not exist).
+pub type TableClient = Client<Ipc, TableRequest, (), [f32], ()>;
+
+/// The solver's end of `solver/table`.
+pub type TableServer = Server<Ipc, TableRequest, (), [f32], ()>;
+
 /// The `solver/solve` service itself, from which both ends are made.
 type SolveService =
     iceoryx2::service::port_factory::request_response::PortFactory<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
@@ -155,6 +163,7 @@ const HELLO: (&str, usize, usize, usize) = ("lsmdp/control/hello", 64, 64, 32);
 const COMMAND: (&str, usize, usize, usize) = ("lsmdp/control/command", 0, 16, 4);
 const SOLVER_STATS: (&str, usize, usize, usize) = ("lsmdp/solver/stats", 1, 16, 4);
 const SOLVE: &str = "lsmdp/solver/solve";
+const TABLE: &str = "lsmdp/solver/table";
 
 fn action(robot: usize) -> (String, usize, usize, usize) {
     (format!("lsmdp/world/action/{robot}"), 0, 64, 8)
@@ -267,6 +276,41 @@ impl Bus {
             .initial_max_slice_len(MAX_BATCH)
             .create()
             .map_err(|e| fail("cannot create the solver server")(&e))
+    }
+
+    fn table_service(
+        &self,
+    ) -> Result<
+        iceoryx2::service::port_factory::request_response::PortFactory<Ipc, TableRequest, (), [f32], ()>,
+        BusError,
+    > {
+        let name = ServiceName::new(TABLE).map_err(|e| fail(TABLE)(&e))?;
+        self.node
+            .service_builder(&name)
+            .request_response::<TableRequest, [f32]>()
+            .max_clients(16)
+            .max_servers(4)
+            .max_nodes(32)
+            .open_or_create()
+            .map_err(|e| fail(&format!("cannot open service {TABLE}"))(&e))
+    }
+
+    /// A reader of the solver's tables.
+    pub fn table_client(&self) -> Result<TableClient, BusError> {
+        self.table_service()?
+            .client_builder()
+            .create()
+            .map_err(|e| fail("cannot create a table client")(&e))
+    }
+
+    /// The solver's table server; answers grow as tables need.
+    pub fn table_server(&self) -> Result<TableServer, BusError> {
+        self.table_service()?
+            .server_builder()
+            .initial_max_slice_len(1 << 16)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|e| fail("cannot create the table server")(&e))
     }
 
     /// Announces this process as ready, with this build's schema version

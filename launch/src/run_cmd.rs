@@ -28,6 +28,9 @@ pub(crate) struct RunArgs {
     /// The folder for the record and every process's log.
     #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
     out: PathBuf,
+    /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
+    #[arg(long)]
+    prefix: Option<String>,
 }
 
 /// `lsmdp launch` flags.
@@ -38,6 +41,9 @@ pub(crate) struct LaunchArgs {
     /// The folder for the record and every process's log.
     #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
     out: PathBuf,
+    /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
+    #[arg(long)]
+    prefix: Option<String>,
 }
 
 pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
@@ -46,12 +52,12 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         episode.scenario = args.number;
     }
     let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms);
-    finish(supervisor::run(&file, &args.out)?, &args.out)
+    finish(supervisor::run(&file, &args.out, args.prefix.as_deref())?, &args.out)
 }
 
 pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     let file = LaunchFile::load(&args.file)?;
-    finish(supervisor::run(&file, &args.out)?, &args.out)
+    finish(supervisor::run(&file, &args.out, args.prefix.as_deref())?, &args.out)
 }
 
 fn finish(ending: Ending, out: &std::path::Path) -> anyhow::Result<ExitCode> {

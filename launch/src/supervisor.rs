@@ -49,12 +49,15 @@ struct Ears {
     telemetry: [Sub<Telemetry>; 2],
 }
 
-/// Runs `file`, writing logs and the record into `out`.
-pub fn run(file: &LaunchFile, out: &Path) -> anyhow::Result<Ending> {
+/// Runs `file`, writing logs and the record into `out`, on bus `prefix` (or a fresh one).
+pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Result<Ending> {
     file.check().map_err(|e| anyhow!("launch file: {e}"))?;
     let episode = file.episode.resolve().map_err(|e| anyhow!("{e}"))?;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the run folder", out.display()))?;
-    let prefix = format!("lsmdp_{}_{}", std::process::id(), unique_suffix());
+    let prefix = prefix.map_or_else(
+        || format!("lsmdp_{}_{}", std::process::id(), unique_suffix()),
+        String::from,
+    );
     let bus = Bus::join(&prefix, "launcher")?;
     let ears = Ears {
         hello: bus.hello_subscriber()?,
@@ -132,10 +135,14 @@ fn supervise(
                 continue;
             };
             m.child = None;
-            if m.spec.kind == Kind::World && status.success() {
-                progress.take_in(ears)?;
-                progress.flush()?;
-                return Ok(Ending::Completed);
+            if status.success() {
+                // Robots and the solver end by themselves when the episode does.
+                if m.spec.kind == Kind::World {
+                    progress.take_in(ears)?;
+                    progress.flush()?;
+                    return Ok(Ending::Completed);
+                }
+                continue;
             }
             emit(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
             bus.cleanup_dead_nodes();
@@ -164,21 +171,26 @@ fn supervise(
 struct Progress {
     /// The world state that closed the tick waiting to be shown.
     waiting: Option<WorldState>,
-    beliefs: [Option<Telemetry>; 2],
+    /// Beliefs by the tick they took in, until that tick is shown.
+    beliefs: std::collections::BTreeMap<u32, [Option<Telemetry>; 2]>,
 }
 
 impl Progress {
     fn take_in(&mut self, ears: &Ears) -> anyhow::Result<()> {
         for (r, sub) in ears.telemetry.iter().enumerate() {
             while let Some(t) = sub.receive()? {
-                self.beliefs[r] = Some(*t);
+                self.beliefs.entry(t.tick).or_default()[r] = Some(*t);
             }
         }
         while let Some(s) = ears.states.receive()? {
             self.flush()?;
             self.waiting = (s.tick > 0).then_some(*s);
         }
-        let closed = |w: &WorldState| self.beliefs.iter().all(|b| b.is_some_and(|b| b.tick + 1 == w.tick));
+        let closed = |w: &WorldState| {
+            self.beliefs
+                .get(&(w.tick - 1))
+                .is_some_and(|b| b.iter().all(Option::is_some))
+        };
         if self.waiting.as_ref().is_some_and(closed) {
             self.flush()?;
         }
@@ -194,8 +206,10 @@ impl Progress {
             let default = if d != 0 { " (no answer: stays)" } else { "" };
             line.push_str(&format!("  {name} {action:<5}{default}"));
         }
-        for (r, t) in self.beliefs.iter().enumerate() {
-            if let Some(t) = t.filter(|t| t.has_belief != 0 && t.tick + 1 == s.tick) {
+        let beliefs = self.beliefs.remove(&(s.tick - 1)).unwrap_or_default();
+        self.beliefs.retain(|&t, _| t >= s.tick);
+        for (r, t) in beliefs.iter().enumerate() {
+            if let Some(t) = t.filter(|t| t.has_belief != 0) {
                 let (g, p) = world::Goal::ALL
                     .iter()
                     .map(|g| (g.name(), t.goals[g.index()]))

@@ -51,6 +51,10 @@ pub trait Backend {
         states: &[u32],
     ) -> Result<(Vec<[f32; 5]>, Vec<[f32; 5]>), SolveError>;
 
+    /// A copy of table `id`: its values, one per valid state, and its policy,
+    /// five per valid state.
+    fn read_table(&self, id: TableId) -> Result<(Vec<f32>, Vec<f32>), SolveError>;
+
     /// The bytes table `id` occupies, if held.
     fn table_bytes(&self, id: TableId) -> Option<usize>;
 

@@ -356,6 +356,11 @@ impl Backend for CpuBackend {
         Ok((qs, policies))
     }
 
+    fn read_table(&self, id: TableId) -> Result<(Vec<f32>, Vec<f32>), SolveError> {
+        let t = self.table(id)?;
+        Ok((t.values.clone(), t.policy.clone()))
+    }
+
     fn table_bytes(&self, id: TableId) -> Option<usize> {
         self.tables.get(&id).map(|t| (t.values.len() + t.policy.len()) * 4)
     }

@@ -1,1 +1,194 @@
-//! Multi-process end-to-end tests: real world, robot and solver processes on a private iceoryx2 prefix (issue 4).
+//! Multi-process end-to-end tests: real `lsmdp run` launches (solver, world
+//! and robot processes) on private iceoryx2 prefixes, provoked faults, and
+//! checks of what came out of them. This library holds the shared helpers.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use bus_schemas::{Bus, Hello, Role, Sub, WorldState};
+
+/// A workspace binary built next to the test (`cargo test --workspace` builds them all).
+pub fn binary(name: &str) -> PathBuf {
+    let dir = std::env::current_exe()
+        .expect("test exe")
+        .parent()
+        .and_then(Path::parent)
+        .expect("target dir")
+        .to_path_buf();
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is not built: run `cargo build --workspace` first",
+        path.display()
+    );
+    path
+}
+
+/// The repository root, where tests run commands.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A fresh folder for one test's outputs.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("lsmdp-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A prefix no other test uses.
+pub fn prefix(name: &str) -> String {
+    format!("t{}_{name}", std::process::id())
+}
+
+/// `lsmdp ARGS`, started in the repository root, output captured.
+pub fn spawn_lsmdp(args: &[&str]) -> Child {
+    Command::new(binary("lsmdp"))
+        .args(args)
+        .current_dir(root())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("lsmdp starts")
+}
+
+/// `lsmdp ARGS` to its end.
+pub fn lsmdp(args: &[&str]) -> Output {
+    spawn_lsmdp(args).wait_with_output().expect("lsmdp runs")
+}
+
+/// Runs `lsmdp play` with `args` and returns its record.
+pub fn play_record(dir: &Path, name: &str, args: &[&str]) -> String {
+    let out = dir.join(name);
+    let mut all = vec!["play", "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let o = lsmdp(&all);
+    assert!(
+        o.status.success(),
+        "play failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    std::fs::read_to_string(out).unwrap()
+}
+
+/// A test's own seat on a run's bus: it sees hellos and world states.
+pub struct Watcher {
+    /// The bus of the run.
+    pub bus: Bus,
+    hello: Sub<Hello>,
+    states: Sub<WorldState>,
+    /// The latest tick seen.
+    pub tick: u32,
+}
+
+impl Watcher {
+    /// Joins the run on `prefix` (before or after it starts).
+    pub fn join(prefix: &str) -> Watcher {
+        let bus = Bus::join(prefix, "test-watcher").expect("join the bus");
+        Watcher {
+            hello: bus.hello_subscriber().unwrap(),
+            states: bus.world_state_subscriber().unwrap(),
+            bus,
+            tick: 0,
+        }
+    }
+
+    /// Waits until the world has reached `tick`; panics after `timeout`.
+    pub fn until_tick(&mut self, tick: u32, timeout: Duration) {
+        let started = Instant::now();
+        while self.tick < tick {
+            while let Some(s) = self.states.receive().unwrap() {
+                self.tick = self.tick.max(s.tick);
+            }
+            assert!(started.elapsed() < timeout, "the world did not reach tick {tick}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// The process id a process of `role` (robot `robot`) said hello with.
+    pub fn pid_of(&mut self, role: Role, robot: u32, timeout: Duration) -> u32 {
+        let started = Instant::now();
+        loop {
+            while let Some(h) = self.hello.receive().unwrap() {
+                if h.role == role as u32 && (role != Role::Agent || h.robot == robot) {
+                    return h.pid;
+                }
+            }
+            assert!(started.elapsed() < timeout, "no hello from {role:?} {robot}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+/// SIGKILL, as a user's `kill -9` would send it.
+pub fn kill(pid: u32, signal: &str) {
+    let status = Command::new("kill")
+        .args([signal, &pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success(), "kill {signal} {pid} failed");
+}
+
+/// The lines of a record after its header, parsed.
+pub fn ticks(record: &str) -> Vec<serde_json::Value> {
+    record
+        .lines()
+        .skip(1)
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect()
+}
+
+/// A `lsmdp run` started on its own prefix, with a test watching its bus.
+pub struct StartedRun {
+    /// The test's scratch folder.
+    pub dir: PathBuf,
+    /// The run's folder (record and logs).
+    pub out: PathBuf,
+    /// The run's bus prefix.
+    pub prefix: String,
+    /// The test's seat on the bus.
+    pub watcher: Watcher,
+    /// The launcher.
+    pub child: Child,
+}
+
+/// Starts `lsmdp run ARGS --prefix P --out DIR` for the test `name` on the tiny world.
+pub fn start_run(name: &str, args: &[&str]) -> StartedRun {
+    let dir = scratch(name);
+    let prefix = prefix(name);
+    let watcher = Watcher::join(&prefix);
+    let out = dir.join("run");
+    let mut all = vec!["run", "--layout", "scenarios/layouts/tiny.toml", "--prefix", &prefix];
+    all.extend(["--out", out.to_str().unwrap()]);
+    all.extend_from_slice(args);
+    let child = spawn_lsmdp(&all);
+    StartedRun {
+        dir,
+        out,
+        prefix,
+        watcher,
+        child,
+    }
+}
+
+/// A record's lines, parsed, with the solver-cache hit counts taken out: which
+/// robot's request reaches the shared solver first (and so is the one not
+/// answered from its cache) depends on timing between processes. Everything
+/// else — header, states, actions, beliefs, solves asked — is deterministic.
+pub fn comparable(record: &str) -> Vec<serde_json::Value> {
+    record
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).expect("a JSON line");
+            if let Some(solves) = v.get_mut("solves").and_then(|s| s.as_array_mut()) {
+                for s in solves {
+                    s.as_object_mut().map(|o| o.remove("cached"));
+                }
+            }
+            v
+        })
+        .collect()
+}

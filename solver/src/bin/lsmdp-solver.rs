@@ -54,6 +54,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     };
     let bus = Bus::join(&args.prefix, "solver")?;
     let server = bus.solve_server()?;
+    let tables = bus.table_server()?;
     let stats_publisher = bus.stats_publisher()?;
     let commands = bus.command_subscriber()?;
     let mut solver = Solver::new(CpuBackend::new(&layout, args.threads)?, args.budget_mib << 20);
@@ -72,6 +73,20 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 eprintln!("lsmdp-solver: stop");
                 return Ok(());
             }
+        }
+        while let Some(active) = tables.receive()? {
+            let id = TableId(active.payload().table);
+            let (values, policy) = solver.backend().read_table(id).unwrap_or_default();
+            let response = active.loan_slice_uninit(values.len() + policy.len())?;
+            response
+                .write_from_fn(|i| {
+                    if i < values.len() {
+                        values[i]
+                    } else {
+                        policy[i - values.len()]
+                    }
+                })
+                .send()?;
         }
         while let Some(active) = server.receive()? {
             let started = Instant::now();

@@ -212,6 +212,10 @@ fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) 
     if m.robot as usize != robot {
         return Err(format!("it claims to be from robot {}", m.robot));
     }
+    let action = u8::try_from(m.action)
+        .ok()
+        .and_then(Action::from_index)
+        .ok_or_else(|| format!("action {} is outside 0..4", m.action))?;
     if m.tick < tick {
         return Err(format!("tick {} is from the past (now {tick})", m.tick));
     }
@@ -221,10 +225,7 @@ fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) 
     if have {
         return Err(format!("a second action for tick {tick}"));
     }
-    u8::try_from(m.action)
-        .ok()
-        .and_then(Action::from_index)
-        .ok_or_else(|| format!("action {} is outside 0..4", m.action))
+    Ok(action)
 }
 
 fn belief(t: Telemetry) -> Option<Belief> {
