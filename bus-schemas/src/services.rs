@@ -101,6 +101,20 @@ impl Bus {
         self.node.wait(timeout).is_ok() && std::os::unix::process::parent_id() == self.parent
     }
 
+    /// Removes what iceoryx2 keeps of a finished run's bus (a small management
+    /// segment per prefix in `/dev/shm`). Call it once no process of the run
+    /// is left, with no `Bus` of that prefix open.
+    pub fn remove_leftovers(prefix: &str) {
+        let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+            return;
+        };
+        for entry in entries.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(prefix) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+
     /// Frees what processes that died left on this run's bus.
     pub fn cleanup_dead_nodes(&self) {
         let _ = self.node.try_cleanup_dead_nodes();

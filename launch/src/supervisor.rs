@@ -103,6 +103,8 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
     );
     stop_all(&mut managed);
     bus.cleanup_dead_nodes();
+    drop((ears, commands, bus));
+    Bus::remove_leftovers(&prefix);
     result
 }
 

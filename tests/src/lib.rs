@@ -40,7 +40,7 @@ pub fn scratch(name: &str) -> PathBuf {
 
 /// A prefix no other test uses.
 pub fn prefix(name: &str) -> String {
-    format!("t{}_{name}", std::process::id())
+    format!("t{}_{name}_", std::process::id())
 }
 
 /// `lsmdp ARGS`, started in the repository root, output captured.

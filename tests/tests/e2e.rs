@@ -302,6 +302,16 @@ fn sigterm_stops_every_process_and_the_prefix_can_be_used_again() {
             .all(|l| serde_json::from_str::<serde_json::Value>(l).is_ok())
     );
     drop(watcher);
+    let leftovers = |p: &str| {
+        std::fs::read_dir("/dev/shm")
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(p))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    assert_eq!(leftovers(&p), 0, "the run left shared memory behind");
     let again = lsmdp(&[
         "run",
         "--layout",
