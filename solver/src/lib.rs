@@ -7,6 +7,7 @@
 pub mod backend;
 pub mod bellman;
 pub mod cpu;
+pub mod gpu;
 pub mod interaction;
 pub mod request;
 pub mod reward;
