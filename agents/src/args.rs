@@ -1,6 +1,8 @@
 //! Planner flags, shared by `lsmdp play`, `solve`, `bench`, `run` and the
 //! agent process.
 
+use clap::ValueEnum;
+use solver::BackendChoice;
 use solver::reward::{BETA, GAMMA, MOVE_COST};
 use world::record::Parameters;
 
@@ -19,6 +21,9 @@ pub struct PlannerArgs {
     /// Solver threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// The solver backend: auto (a real GPU if there is one, else the CPU), cpu or wgpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
 }
 
 /// Pruning flags (`play` and `run`; `solve` is exact; the `[pruning]` of launch files).
@@ -40,6 +45,7 @@ impl Default for PlannerArgs {
             tol: c.tol,
             max_sweeps: c.max_sweeps,
             threads: 0,
+            backend: BackendChoice::Auto,
         }
     }
 }
@@ -75,13 +81,24 @@ impl PlannerArgs {
 
     /// The flags again, as arguments for a child process.
     pub fn to_args(&self) -> Vec<String> {
-        vec![
+        let mut args = vec![
             "--tol".into(),
             self.tol.to_string(),
             "--max-sweeps".into(),
             self.max_sweeps.to_string(),
+        ];
+        args.extend(self.solver_args());
+        args
+    }
+
+    /// The flags the solver process takes: threads and backend.
+    pub fn solver_args(&self) -> Vec<String> {
+        let backend = self.backend.to_possible_value().expect("no skipped variants");
+        vec![
             "--threads".into(),
             self.threads.to_string(),
+            "--backend".into(),
+            backend.get_name().to_string(),
         ]
     }
 }

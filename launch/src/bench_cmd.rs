@@ -1,16 +1,30 @@
 //! `lsmdp bench solver`: value-iteration throughput, in state backups per
-//! second (one backup = one state, all 25 joint actions).
+//! second (one backup = one state, all 25 joint actions), on either backend or
+//! both side by side.
 
 use std::time::Instant;
 
 use agents::SocialRobot;
+use agents::args::PlannerArgs;
 use clap::Subcommand;
-use solver::Backend;
-use world::{Goal, GroundedInteraction, InteractionKind, RobotSpec};
+use solver::{Backend, BackendChoice};
+use world::episode::parse_level;
+use world::{Goal, GroundedInteraction, InteractionKind, Layout, RobotSpec};
 
 use crate::cli::{LayoutArg, emit};
-use agents::args::PlannerArgs;
-use world::episode::parse_level;
+
+/// The backends a benchmark can time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum BenchBackend {
+    /// A real GPU if there is one, else the CPU.
+    Auto,
+    /// The CPU backend.
+    Cpu,
+    /// wgpu on whatever adapter there is.
+    Wgpu,
+    /// Both, and their ratio.
+    Both,
+}
 
 #[derive(Subcommand)]
 pub(crate) enum BenchCommand {
@@ -25,8 +39,12 @@ pub(crate) enum BenchCommand {
         /// tolerance (the paper world takes minutes per converged solve).
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
         sweeps: Option<u32>,
-        #[command(flatten)]
-        planner: PlannerArgs,
+        /// CPU threads (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Which backend to time.
+        #[arg(long, value_enum, default_value_t = BenchBackend::Auto)]
+        backend: BenchBackend,
     },
 }
 
@@ -35,18 +53,46 @@ pub(crate) fn run(cmd: BenchCommand) -> anyhow::Result<()> {
         layout,
         level,
         sweeps,
-        mut planner,
+        threads,
+        backend,
     } = cmd;
+    let mut planner = PlannerArgs {
+        threads,
+        ..PlannerArgs::default()
+    };
     if let Some(n) = sweeps {
         planner.tol = 0.0;
         planner.max_sweeps = n;
     }
     let layout = layout.load()?;
+    let choices = match backend {
+        BenchBackend::Auto => vec![BackendChoice::Auto],
+        BenchBackend::Cpu => vec![BackendChoice::Cpu],
+        BenchBackend::Wgpu => vec![BackendChoice::Wgpu],
+        BenchBackend::Both => vec![BackendChoice::Cpu, BackendChoice::Wgpu],
+    };
+    let mut rates = Vec::new();
+    for choice in choices {
+        let planner = PlannerArgs {
+            backend: choice,
+            ..planner.clone()
+        };
+        rates.push(time_one(&layout, level, &planner)?);
+    }
+    if let [cpu, gpu] = rates[..] {
+        emit(&format!("wgpu / cpu: {:.2}x\n", gpu / cpu))?;
+    }
+    Ok(())
+}
+
+/// Times one backend; returns its backups per second.
+fn time_one(layout: &Layout, level: u8, planner: &PlannerArgs) -> anyhow::Result<f64> {
     let setup = Instant::now();
-    let mut solver = crate::cli::local_solver(&layout, planner.threads)?;
+    let mut solver = crate::cli::local_solver(layout, planner)?;
     let valid = solver.backend().model().valid().len();
     emit(&format!(
-        "layout {}x{}: {} states ({} valid); set-up {:.2} s\n",
+        "{}: layout {}x{}, {} states ({} valid); set-up {:.2} s\n",
+        solver.backend().describe(),
         layout.width(),
         layout.height(),
         layout.num_states(),
@@ -68,17 +114,18 @@ pub(crate) fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     let wall = started.elapsed().as_secs_f64();
     let stats = solver.stats();
     let backups = solver.backend().backups();
-    Ok(emit(&format!(
-        "level {level}: {} solves ({} from cache), {} sweeps, {} backups in {wall:.3} s\n\
-         {:.3e} backups/s on {} threads, {}\n",
+    let rate = backups as f64 / wall;
+    emit(&format!(
+        "  level {level}: {} solves ({} from cache), {} sweeps, {} backups in {wall:.3} s\n  \
+         {rate:.3e} backups/s on {}, {}\n",
         stats.requests,
         stats.cached,
         stats.sweeps,
         backups,
-        backups as f64 / wall,
-        solver.backend().threads(),
+        solver.backend().describe(),
         cpu_model()
-    ))?)
+    ))?;
+    Ok(rate)
 }
 
 /// The CPU's model name, from /proc/cpuinfo where there is one.

@@ -153,9 +153,12 @@ impl LayoutArg {
     }
 }
 
-/// An in-process solver on the CPU for `layout`.
-pub fn local_solver(layout: &Layout, threads: usize) -> anyhow::Result<solver::Solver<solver::CpuBackend>> {
-    let backend = solver::CpuBackend::new(layout, threads)?;
+/// An in-process solver for `layout` on the chosen backend.
+pub fn local_solver(
+    layout: &Layout,
+    planner: &agents::args::PlannerArgs,
+) -> anyhow::Result<solver::Solver<Box<dyn solver::Backend>>> {
+    let backend = solver::open_backend(planner.backend, layout, planner.threads)?;
     Ok(solver::Solver::new(backend, solver::solver::DEFAULT_BUDGET_BYTES))
 }
 

@@ -31,7 +31,7 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let episode_spec = args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
     let (scenario, layout, ticks) = (&episode_spec.scenario, &episode_spec.layout, episode_spec.ticks);
     let config = args.planner.config(Some(&args.prune));
-    let mut solver = local_solver(layout, args.planner.threads)?;
+    let mut solver = local_solver(layout, &args.planner)?;
     let mut robots = [0, 1].map(|r| SocialRobot::new(r, scenario.robots[r].clone(), config));
     let header = Header::new(&episode_spec, config.record_parameters(solver.backend().name()));
     let mut record = RecordWriter::create(&args.out, &header)

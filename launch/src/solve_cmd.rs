@@ -54,7 +54,7 @@ pub(crate) fn run(args: SolveArgs) -> anyhow::Result<()> {
         social: args.social.clone(),
         level: args.level,
     };
-    let mut solver = crate::cli::local_solver(&layout, args.planner.threads)?;
+    let mut solver = crate::cli::local_solver(&layout, &args.planner)?;
     let mut robot = SocialRobot::new(usize::from(args.robot), spec, args.planner.config(None));
     let plan = robot.plan(&mut solver, layout.index(&state))?;
     let out = SolveJson {

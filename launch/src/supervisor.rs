@@ -69,7 +69,8 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_default();
-    let parameters = file.planner.config(Some(&file.pruning)).record_parameters("cpu");
+    let backend = solver::select::resolve(file.planner.backend);
+    let parameters = file.planner.config(Some(&file.pruning)).record_parameters(backend);
     let mut managed: Vec<Managed> = file
         .processes
         .iter()
@@ -243,7 +244,7 @@ fn arguments(
             if let Some(layout) = &episode.layout_path {
                 args.extend(["--layout".into(), layout.display().to_string()]);
             }
-            args.extend(["--threads".into(), file.planner.threads.to_string()]);
+            args.extend(file.planner.solver_args());
         }
         Kind::World => {
             args.extend(file.episode.to_args());

@@ -116,7 +116,7 @@ fn bench_prints_throughput_and_the_machine() {
         "--threads",
         "1",
     ]);
-    assert!(out.contains("backups/s on 1 threads"), "{out}");
+    assert!(out.contains("backups/s on cpu (1 threads)"), "{out}");
     assert!(out.contains("3 sweeps"), "{out}");
 }
 
@@ -177,4 +177,42 @@ fn bad_input_to_bench() {
     );
     rejected_with(&["bench", "solver", "--sweeps", "0"], "--sweeps");
     rejected_with(&["bench", "solver", "--threads", "x"], "--threads");
+}
+
+#[test]
+fn play_on_wgpu_follows_the_cpu_trajectory() {
+    if std::env::var("LSMDP_REQUIRE_GPU").as_deref() != Ok("1") && solver::gpu::Gpu::open().is_err() {
+        eprintln!("skipped: no wgpu adapter (LSMDP_REQUIRE_GPU=1 makes this a failure)");
+        return;
+    }
+    let records: Vec<Vec<serde_json::Value>> = ["cpu", "wgpu"]
+        .iter()
+        .map(|backend| {
+            let out = temp(&format!("play-{backend}.jsonl"));
+            let args = [
+                "play",
+                "--layout",
+                TINY,
+                "--levels",
+                "1,0",
+                "--ticks",
+                "5",
+                "--backend",
+                backend,
+            ];
+            stdout(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+            let text = std::fs::read_to_string(out).unwrap();
+            text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+        })
+        .collect();
+    assert_eq!(records[1][0]["parameters"]["backend"], "wgpu");
+    for (cpu, gpu) in records[0][1..].iter().zip(&records[1][1..]) {
+        assert_eq!((&cpu["state"], &cpu["actions"]), (&gpu["state"], &gpu["actions"]));
+        // Beliefs agree to the tables' precision, not bit for bit (see the closing note of issue 5).
+        let (a, b) = (&cpu["beliefs"][0]["goals"], &gpu["beliefs"][0]["goals"]);
+        for goal in ["water_tree", "log_fire", "log_saw"] {
+            let d = (a[goal].as_f64().unwrap() - b[goal].as_f64().unwrap()).abs();
+            assert!(d < 1e-4, "tick {}: {goal} differs by {d}", cpu["tick"]);
+        }
+    }
 }

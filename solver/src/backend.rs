@@ -3,6 +3,7 @@
 
 use thiserror::Error;
 
+use crate::bellman::Model;
 use crate::request::{SolveRequest, TableId};
 
 /// Why a solve could not be done.
@@ -63,4 +64,7 @@ pub trait Backend {
 
     /// State backups done so far (one state, all 25 joint actions), for benchmarks.
     fn backups(&self) -> u64;
+
+    /// The layout's precomputed model (its valid states, its rewards).
+    fn model(&self) -> &Model;
 }

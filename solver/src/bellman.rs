@@ -65,6 +65,17 @@ impl Model {
         self.valid.binary_search(&s).ok()
     }
 
+    /// The positions of dense `states`, or an error naming one that is not valid.
+    pub fn positions(&self, states: &[u32]) -> Result<Vec<usize>, crate::SolveError> {
+        states
+            .iter()
+            .map(|&s| {
+                self.position(s)
+                    .ok_or_else(|| crate::SolveError::Invalid(format!("state {s} is not a valid state of the layout")))
+            })
+            .collect()
+    }
+
     /// The base-reward table of one goal, `robot * C + object`.
     pub fn base_rewards(&self, goal: Goal) -> &[f32] {
         &self.base[goal.index()]

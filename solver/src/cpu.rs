@@ -71,11 +71,6 @@ impl CpuBackend {
         })
     }
 
-    /// The layout's precomputed model.
-    pub fn model(&self) -> &Model {
-        &self.model
-    }
-
     /// Threads in the pool.
     pub fn threads(&self) -> usize {
         self.pool.current_num_threads()
@@ -83,37 +78,6 @@ impl CpuBackend {
 
     fn table(&self, id: TableId) -> Result<&Table, SolveError> {
         self.tables.get(&id).ok_or(SolveError::UnknownTable(id.0))
-    }
-
-    fn check(&self, r: &SolveRequest) -> Result<(), SolveError> {
-        let bad = |m: String| Err(SolveError::Invalid(m));
-        if r.robot > 1 {
-            return bad(format!("robot {} is not 0 or 1", r.robot));
-        }
-        if !(r.tol >= 0.0 && r.tol.is_finite()) || r.max_sweeps == 0 {
-            return bad(format!(
-                "tolerance {} and sweep cap {} must be >= 0 and >= 1",
-                r.tol, r.max_sweeps
-            ));
-        }
-        if r.reward.iter().chain([&r.move_cost]).any(|c| !c.is_finite()) {
-            return bad("reward coefficients must be finite".into());
-        }
-        if let Opponent::Mixture(parts) = &r.opponent {
-            if parts.is_empty() || parts.iter().any(|(w, _)| !(*w >= 0.0 && w.is_finite())) {
-                return bad("mixture weights must be finite, non-negative, and at least one".into());
-            }
-            for (_, id) in parts {
-                self.table(*id)?;
-            }
-        }
-        if let Some(id) = r.warm_start {
-            self.table(id)?;
-        }
-        if let Some(s) = r.query_states.iter().find(|&&s| self.model.position(s).is_none()) {
-            return bad(format!("query state {s} is not a valid state of the layout"));
-        }
-        Ok(())
     }
 
     /// `ψ̄` at every valid state (five per state), or `None` for uniform.
@@ -156,6 +120,45 @@ impl CpuBackend {
             }
         });
     }
+}
+
+/// Checks a request against a layout's model and the tables a backend holds.
+pub(crate) fn check_request(r: &SolveRequest, model: &Model, held: impl Fn(TableId) -> bool) -> Result<(), SolveError> {
+    let bad = |m: String| Err(SolveError::Invalid(m));
+    if r.robot > 1 {
+        return bad(format!("robot {} is not 0 or 1", r.robot));
+    }
+    if !(r.tol >= 0.0 && r.tol.is_finite()) || r.max_sweeps == 0 {
+        return bad(format!(
+            "tolerance {} and sweep cap {} must be >= 0 and >= 1",
+            r.tol, r.max_sweeps
+        ));
+    }
+    if r.reward.iter().chain([&r.move_cost]).any(|c| !c.is_finite()) {
+        return bad("reward coefficients must be finite".into());
+    }
+    let known = |id: TableId| {
+        if held(id) {
+            Ok(())
+        } else {
+            Err(SolveError::UnknownTable(id.0))
+        }
+    };
+    if let Opponent::Mixture(parts) = &r.opponent {
+        if parts.is_empty() || parts.iter().any(|(w, _)| !(*w >= 0.0 && w.is_finite())) {
+            return bad("mixture weights must be finite, non-negative, and at least one".into());
+        }
+        for (_, id) in parts {
+            known(*id)?;
+        }
+    }
+    if let Some(id) = r.warm_start {
+        known(id)?;
+    }
+    if let Some(s) = r.query_states.iter().find(|&&s| model.position(s).is_none()) {
+        return bad(format!("query state {s} is not a valid state of the layout"));
+    }
+    Ok(())
 }
 
 /// New values of one chunk of valid states for every active job, job-major.
@@ -234,7 +237,7 @@ impl Backend for CpuBackend {
 
     fn solve_batch(&mut self, batch: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
         for (_, r) in batch {
-            self.check(r)?;
+            check_request(r, &self.model, |id| self.tables.contains_key(&id))?;
         }
         let n = self.model.valid().len();
         let dense = self.model.layout().num_states() as usize;
@@ -328,11 +331,7 @@ impl Backend for CpuBackend {
         let table = self.table(id)?;
         let mut qs = Vec::with_capacity(states.len());
         let mut policies = Vec::with_capacity(states.len());
-        for &s in states {
-            let pos = self
-                .model
-                .position(s)
-                .ok_or_else(|| SolveError::Invalid(format!("state {s} is not a valid state of the layout")))?;
+        for (&s, pos) in states.iter().zip(self.model.positions(states)?) {
             let psi = match &request.opponent {
                 Opponent::Uniform => UNIFORM,
                 Opponent::Mixture(parts) => {
@@ -371,5 +370,9 @@ impl Backend for CpuBackend {
 
     fn backups(&self) -> u64 {
         self.backups
+    }
+
+    fn model(&self) -> &Model {
+        &self.model
     }
 }

@@ -11,6 +11,7 @@ pub mod gpu;
 pub mod interaction;
 pub mod request;
 pub mod reward;
+pub mod select;
 pub mod solver;
 
 pub use backend::{Backend, SolveError};
@@ -18,4 +19,5 @@ pub use cpu::CpuBackend;
 pub use interaction::{TermInputs, WeightedHypothesis, interaction_term, linear_combination};
 pub use request::{Opponent, SolveRequest, SolveResult, TableId};
 pub use reward::Reward;
+pub use select::{BackendChoice, open_backend};
 pub use solver::{Solver, SolverStats};

@@ -43,11 +43,25 @@ pub fn prefix(name: &str) -> String {
     format!("t{}_{name}_", std::process::id())
 }
 
+/// `lsmdp ARGS` in the repository root, in a headless-safe environment.
+pub fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(binary("lsmdp"));
+    c.args(args).current_dir(root());
+    // Mesa's Vulkan driver asks Wayland for a display when wgpu probes for an
+    // adapter, and libwayland prints two lines when XDG_RUNTIME_DIR is unset,
+    // as on CI machines; give it a private one so stderr holds only our lines.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join(format!("lsmdp-xdg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::set_permissions(&dir, std::os::unix::fs::PermissionsExt::from_mode(0o700)).unwrap();
+        c.env("XDG_RUNTIME_DIR", dir);
+    }
+    c
+}
+
 /// `lsmdp ARGS`, started in the repository root, output captured.
 pub fn spawn_lsmdp(args: &[&str]) -> Child {
-    Command::new(binary("lsmdp"))
-        .args(args)
-        .current_dir(root())
+    command(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -254,9 +254,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
 fn a_process_of_another_schema_is_refused() {
     let dir = scratch("schema");
     let out = dir.join("run");
-    let o = std::process::Command::new(binary("lsmdp"))
-        .args(["run", "--layout", TINY, "--ticks", "2", "--out", out.to_str().unwrap()])
-        .current_dir(root())
+    let o = command(&["run", "--layout", TINY, "--ticks", "2", "--out", out.to_str().unwrap()])
         .env("LSMDP_TEST_SCHEMA_VERSION", "99")
         .output()
         .unwrap();

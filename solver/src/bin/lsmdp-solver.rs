@@ -9,7 +9,7 @@ use bus_schemas::{
     Bus, Command, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, SolverStatsMsg, send,
 };
 use clap::Parser;
-use solver::{Backend, CpuBackend, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId};
+use solver::{Backend, BackendChoice, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId, open_backend};
 use world::Layout;
 
 /// The shared value-iteration server.
@@ -28,6 +28,9 @@ struct Args {
     /// Table memory budget in MiB.
     #[arg(long, default_value_t = 2048)]
     budget_mib: usize,
+    /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
 }
 
 fn main() -> ExitCode {
@@ -57,7 +60,10 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let tables = bus.table_server()?;
     let stats_publisher = bus.stats_publisher()?;
     let commands = bus.command_subscriber()?;
-    let mut solver = Solver::new(CpuBackend::new(&layout, args.threads)?, args.budget_mib << 20);
+    let mut solver = Solver::new(
+        open_backend(args.backend, &layout, args.threads)?,
+        args.budget_mib << 20,
+    );
     let _hello = bus.say_hello(Role::Solver, 0)?;
     eprintln!(
         "lsmdp-solver: serving {}x{} on {}, budget {} MiB",

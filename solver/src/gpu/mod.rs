@@ -3,6 +3,9 @@
 //! `world::successor_indices` state by state. The value-iteration backend of
 //! issue 5 builds its kernels on these.
 
+mod backend;
+
+pub use backend::WgpuBackend;
 use wgpu::util::DeviceExt;
 use world::{Action, Cell, Layout};
 
@@ -46,7 +49,13 @@ impl Gpu {
     /// Opens the best adapter wgpu finds (a real GPU first, else lavapipe),
     /// with the adapter's own limits.
     pub fn open() -> Result<Gpu, GpuError> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        // The primary APIs only (Vulkan, Metal, DX12): compute needs no GL, and
+        // probing GL's display servers prints noise on headless machines.
+        let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        if std::env::var_os("WGPU_BACKEND").is_none() {
+            descriptor.backends = wgpu::Backends::PRIMARY;
+        }
+        let instance = wgpu::Instance::new(descriptor);
         let options = wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
@@ -93,7 +102,7 @@ impl Gpu {
         self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
             contents,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
         })
     }
 

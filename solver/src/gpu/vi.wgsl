@@ -1,0 +1,148 @@
+// Value iteration (DESIGN.md §5) on the GPU, one valid state per thread, in
+// the CPU backend's order of operations: Jacobi sweeps over U = R̂ + γV,
+// stopping at the first sweep whose residual is below the tolerance. A
+// submission holds several sweeps; each first checks whether the previous one
+// already converged and, if so, does nothing, so the sweep count is the CPU's.
+
+struct Params {
+    cells: u32,
+    count: u32,
+    row: u32,
+    robot: u32,
+    move_cost: f32,
+    gamma: f32,
+    // 1: the other robot acts uniformly; 0: `psi` holds its distribution.
+    uniform: u32,
+    // Which residual slot this dispatch writes (the previous one is checked).
+    slot: u32,
+    tol: f32,
+    weight: f32,
+    pad0: u32,
+    pad1: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> neighbours: array<i32>;
+@group(0) @binding(2) var<storage, read> valid: array<u32>;
+@group(0) @binding(3) var<storage, read_write> u: array<f32>;
+@group(0) @binding(4) var<storage, read_write> values: array<f32>;
+@group(0) @binding(5) var<storage, read_write> psi: array<f32>;
+@group(0) @binding(6) var<storage, read_write> residual: array<atomic<u32>>;
+@group(0) @binding(7) var<storage, read_write> out: array<f32>;
+
+fn thread(id: vec3<u32>) -> u32 {
+    return id.x + id.y * params.row;
+}
+
+// Whether the sweep before this one already converged.
+fn converged() -> bool {
+    return params.slot > 0u && bitcast<f32>(atomicLoad(&residual[params.slot - 1u])) < params.tol;
+}
+
+fn psi_at(pos: u32, a: u32) -> f32 {
+    if params.uniform == 1u {
+        return 0.2;
+    }
+    return psi[pos * 5u + a];
+}
+
+// Q(s, ·) of the planning robot, as `solver::bellman::q_values`.
+fn q_values(pos: u32) -> array<f32, 5> {
+    let s = valid[pos];
+    var q: array<f32, 5>;
+    for (var ai = 0u; ai < 5u; ai++) {
+        var acc = 0.0;
+        for (var aj = 0u; aj < 5u; aj++) {
+            var pair: vec2<u32>;
+            if params.robot == 0u {
+                pair = successors(s, params.cells, ai, aj);
+            } else {
+                pair = successors(s, params.cells, aj, ai);
+            }
+            acc = acc + psi_at(pos, aj) * (0.5 * (u[pair.x] + u[pair.y]));
+        }
+        q[ai] = acc - select(params.move_cost, 0.0, ai == 0u);
+    }
+    return q;
+}
+
+fn max_q(q: array<f32, 5>) -> f32 {
+    var m = q[0];
+    for (var a = 1u; a < 5u; a++) {
+        m = max(m, q[a]);
+    }
+    return m;
+}
+
+// U = R̂ + γV at every valid state (`out` holds R̂ by position).
+@compute @workgroup_size(64)
+fn fill_u(@builtin(global_invocation_id) id: vec3<u32>) {
+    let pos = thread(id);
+    if pos >= params.count || converged() {
+        return;
+    }
+    u[valid[pos]] = out[pos] + params.gamma * values[pos];
+}
+
+// One Jacobi sweep; the residual is max|ΔV| (non-negative floats order as their bits).
+@compute @workgroup_size(64)
+fn sweep(@builtin(global_invocation_id) id: vec3<u32>) {
+    let pos = thread(id);
+    if pos >= params.count {
+        return;
+    }
+    if converged() {
+        // Carry the converged residual on, so later slots read as converged too.
+        if pos == 0u {
+            atomicMax(&residual[params.slot], atomicLoad(&residual[params.slot - 1u]));
+        }
+        return;
+    }
+    let v = max_q(q_values(pos));
+    let old = values[pos];
+    values[pos] = v;
+    atomicMax(&residual[params.slot], bitcast<u32>(abs(v - old)));
+}
+
+// psi += weight · policy (policy in `out`), one mixture term at a time, in order.
+@compute @workgroup_size(64)
+fn mix(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = thread(id);
+    if i >= params.count * 5u {
+        return;
+    }
+    psi[i] = psi[i] + params.weight * out[i];
+}
+
+// The Boltzmann policy of the current U, into `out` (five per state).
+@compute @workgroup_size(64)
+fn policy(@builtin(global_invocation_id) id: vec3<u32>) {
+    let pos = thread(id);
+    if pos >= params.count {
+        return;
+    }
+    let q = q_values(pos);
+    let top = max_q(q);
+    var e: array<f32, 5>;
+    var total = 0.0;
+    for (var a = 0u; a < 5u; a++) {
+        e[a] = exp(5.0 * (q[a] - top));
+        total = total + e[a];
+    }
+    for (var a = 0u; a < 5u; a++) {
+        out[pos * 5u + a] = e[a] / total;
+    }
+}
+
+// Q at the positions listed in `valid` (a short list), into `out`.
+@compute @workgroup_size(64)
+fn query(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = thread(id);
+    if k >= params.count {
+        return;
+    }
+    let q = q_values(k);
+    for (var a = 0u; a < 5u; a++) {
+        out[k * 5u + a] = q[a];
+    }
+}

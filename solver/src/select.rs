@@ -1,0 +1,83 @@
+//! Choosing a backend: `--backend auto|cpu|wgpu` everywhere a solver runs.
+
+use world::Layout;
+
+use crate::backend::{Backend, SolveError, SolveStats};
+use crate::bellman::Model;
+use crate::cpu::CpuBackend;
+use crate::gpu::{Gpu, WgpuBackend};
+use crate::request::{SolveRequest, TableId};
+
+/// Which backend to solve on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendChoice {
+    /// wgpu when the adapter is a real GPU, else the CPU (lavapipe is slower
+    /// than the CPU backend on small machines).
+    #[default]
+    Auto,
+    /// The multi-threaded CPU backend.
+    Cpu,
+    /// wgpu on whatever adapter there is (lavapipe included).
+    Wgpu,
+}
+
+/// The backend `choice` comes to on this machine: `cpu` or `wgpu`.
+pub fn resolve(choice: BackendChoice) -> &'static str {
+    match choice {
+        BackendChoice::Cpu => "cpu",
+        BackendChoice::Wgpu => "wgpu",
+        BackendChoice::Auto => match Gpu::open() {
+            Ok(gpu) if gpu.is_real_gpu() => "wgpu",
+            _ => "cpu",
+        },
+    }
+}
+
+/// Opens the chosen backend for `layout`.
+pub fn open_backend(choice: BackendChoice, layout: &Layout, threads: usize) -> Result<Box<dyn Backend>, SolveError> {
+    let gpu = match choice {
+        BackendChoice::Cpu => None,
+        BackendChoice::Wgpu => Some(Gpu::open().map_err(|e| SolveError::Unavailable(e.to_string()))?),
+        BackendChoice::Auto => Gpu::open().ok().filter(Gpu::is_real_gpu),
+    };
+    Ok(match gpu {
+        Some(gpu) => Box::new(WgpuBackend::new(layout, gpu)?),
+        None => Box::new(CpuBackend::new(layout, threads)?),
+    })
+}
+
+impl Backend for Box<dyn Backend> {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+    fn describe(&self) -> String {
+        (**self).describe()
+    }
+    fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
+        (**self).solve_batch(jobs)
+    }
+    fn query(
+        &self,
+        id: TableId,
+        request: &SolveRequest,
+        states: &[u32],
+    ) -> Result<(Vec<[f32; 5]>, Vec<[f32; 5]>), SolveError> {
+        (**self).query(id, request, states)
+    }
+    fn read_table(&self, id: TableId) -> Result<(Vec<f32>, Vec<f32>), SolveError> {
+        (**self).read_table(id)
+    }
+    fn table_bytes(&self, id: TableId) -> Option<usize> {
+        (**self).table_bytes(id)
+    }
+    fn remove(&mut self, id: TableId) {
+        (**self).remove(id)
+    }
+    fn backups(&self) -> u64 {
+        (**self).backups()
+    }
+    fn model(&self) -> &Model {
+        (**self).model()
+    }
+}
