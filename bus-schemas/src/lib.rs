@@ -12,6 +12,7 @@
 #![allow(unsafe_code)]
 
 pub mod messages;
+pub mod process;
 mod services;
 
 pub use messages::*;

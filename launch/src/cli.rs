@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use clap::{Parser, Subcommand};
+use clap::Subcommand;
 use world::Layout;
 
 use crate::{bench_cmd, play_cmd, run_cmd, scenarios_cmd, solve_cmd, world_cmd};
 
 /// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
-#[derive(Parser)]
+#[derive(clap::Parser)]
 #[command(name = "lsmdp", version, propagate_version = true)]
 struct Cli {
     #[command(subcommand)]
@@ -67,9 +67,9 @@ fn exit_code(err: &anyhow::Error) -> u8 {
 
 /// Runs `lsmdp` with the process's arguments.
 pub fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let cli = match bus_schemas::process::parse_args::<Cli>("lsmdp") {
         Ok(cli) => cli,
-        Err(err) => return clap_exit(&err),
+        Err(code) => return code,
     };
     let result = match cli.command {
         Command::World(cmd) => world_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
@@ -102,28 +102,6 @@ pub fn emit(text: &str) -> std::io::Result<()> {
 fn is_broken_pipe(err: &anyhow::Error) -> bool {
     err.downcast_ref::<std::io::Error>()
         .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
-}
-
-/// Help and version print as clap writes them; a usage error becomes one line.
-fn clap_exit(err: &clap::Error) -> ExitCode {
-    use clap::error::ErrorKind;
-    if matches!(
-        err.kind(),
-        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
-    ) {
-        let _ = err.print();
-        return ExitCode::from(err.exit_code() as u8);
-    }
-    let text = err.render().to_string();
-    let message: Vec<&str> = text
-        .lines()
-        .take_while(|l| !l.starts_with("Usage:"))
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
-        .collect();
-    let message = message.join(" ");
-    eprintln!("lsmdp: {}", message);
-    ExitCode::from(BAD_INPUT)
 }
 
 fn one_line(text: &str) -> String {

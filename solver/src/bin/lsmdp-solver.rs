@@ -34,12 +34,9 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = match Args::try_parse() {
+    let args = match bus_schemas::process::parse_args::<Args>("lsmdp-solver") {
         Ok(a) => a,
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     match serve(&args) {
         Ok(()) => ExitCode::SUCCESS,
