@@ -27,11 +27,22 @@ pub fn resolve(choice: BackendChoice) -> &'static str {
     match choice {
         BackendChoice::Cpu => "cpu",
         BackendChoice::Wgpu => "wgpu",
-        BackendChoice::Auto => match Gpu::open() {
-            Ok(gpu) if gpu.is_real_gpu() => "wgpu",
-            _ => "cpu",
+        BackendChoice::Auto => match real_gpu() {
+            Some(_) => "wgpu",
+            None => "cpu",
         },
     }
+}
+
+/// A real GPU's adapter, if the machine has one. On Linux, a machine without
+/// GPU device nodes is not probed at all: the probe would find lavapipe only,
+/// and Mesa's Vulkan driver prints noise on headless machines when probed.
+fn real_gpu() -> Option<Gpu> {
+    let nodes = ["/dev/dri", "/dev/nvidia0", "/dev/nvidiactl", "/dev/kfd"];
+    if cfg!(target_os = "linux") && !nodes.iter().any(|n| std::path::Path::new(n).exists()) {
+        return None;
+    }
+    Gpu::open().ok().filter(Gpu::is_real_gpu)
 }
 
 /// Opens the chosen backend for `layout`.
@@ -39,7 +50,7 @@ pub fn open_backend(choice: BackendChoice, layout: &Layout, threads: usize) -> R
     let gpu = match choice {
         BackendChoice::Cpu => None,
         BackendChoice::Wgpu => Some(Gpu::open().map_err(|e| SolveError::Unavailable(e.to_string()))?),
-        BackendChoice::Auto => Gpu::open().ok().filter(Gpu::is_real_gpu),
+        BackendChoice::Auto => real_gpu(),
     };
     Ok(match gpu {
         Some(gpu) => Box::new(WgpuBackend::new(layout, gpu)?),
