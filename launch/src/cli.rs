@@ -1,7 +1,7 @@
 //! The command line: clap definitions, dispatch, and the one rule for errors —
 //! one line on stderr naming what is wrong, exit code 2, never a panic.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -108,14 +108,6 @@ fn one_line(text: &str) -> String {
     text.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-/// The layout a `--layout` flag names, or the small world by default.
-pub fn load_layout(path: Option<&Path>) -> anyhow::Result<Layout> {
-    match path {
-        Some(p) => Ok(Layout::load(p)?),
-        None => Ok(Layout::default_small()),
-    }
-}
-
 /// `--layout FILE`, shared by every command that works on a world.
 #[derive(clap::Args, Clone, Debug)]
 pub struct LayoutArg {
@@ -125,9 +117,12 @@ pub struct LayoutArg {
 }
 
 impl LayoutArg {
-    /// Loads the layout.
+    /// Loads the layout, or the small world by default.
     pub fn load(&self) -> anyhow::Result<Layout> {
-        load_layout(self.layout.as_deref())
+        match &self.layout {
+            Some(p) => Ok(Layout::load(p)?),
+            None => Ok(Layout::default_small()),
+        }
     }
 }
 

@@ -88,13 +88,9 @@ impl CpuBackend {
         let tables: Vec<(f32, &Table)> = parts.iter().map(|(w, id)| (*w, &self.tables[id])).collect();
         let n = self.model.valid().len();
         let mut psi = vec![0.0f32; n * 5];
-        psi.par_chunks_mut(5).enumerate().for_each(|(pos, out)| {
-            for (w, t) in &tables {
-                for (o, p) in out.iter_mut().zip(&t.policy[pos * 5..pos * 5 + 5]) {
-                    *o += w * p;
-                }
-            }
-        });
+        psi.par_chunks_mut(5)
+            .enumerate()
+            .for_each(|(pos, out)| out.copy_from_slice(&mix_at(&tables, pos)));
         Some(psi)
     }
 
@@ -218,6 +214,17 @@ impl CpuBackend {
     }
 }
 
+/// `Σ_h w_h ψ_h(·|s)` at valid position `pos`, summed in the mixture's order.
+fn mix_at(tables: &[(f32, &Table)], pos: usize) -> [f32; 5] {
+    let mut acc = [0.0f32; 5];
+    for (w, t) in tables {
+        for (o, p) in acc.iter_mut().zip(&t.policy[pos * 5..pos * 5 + 5]) {
+            *o += w * p;
+        }
+    }
+    acc
+}
+
 /// `ψ̄` at valid position `pos`.
 fn psi_at(psi: &Option<Vec<f32>>, pos: usize) -> [f32; 5] {
     match psi {
@@ -335,13 +342,11 @@ impl Backend for CpuBackend {
             let psi = match &request.opponent {
                 Opponent::Uniform => UNIFORM,
                 Opponent::Mixture(parts) => {
-                    let mut acc = [0.0f32; 5];
-                    for (w, t) in parts {
-                        for (o, p) in acc.iter_mut().zip(&self.table(*t)?.policy[pos * 5..pos * 5 + 5]) {
-                            *o += w * p;
-                        }
-                    }
-                    acc
+                    let tables = parts
+                        .iter()
+                        .map(|(w, t)| Ok((*w, self.table(*t)?)))
+                        .collect::<Result<Vec<_>, SolveError>>()?;
+                    mix_at(&tables, pos)
                 }
             };
             let u = |s2: u32| {
