@@ -180,7 +180,7 @@ fn bad_input_to_bench() {
 }
 
 #[test]
-fn play_on_wgpu_follows_the_cpu_trajectory() {
+fn play_on_wgpu_gives_the_cpu_record() {
     if std::env::var("LSMDP_REQUIRE_GPU").as_deref() != Ok("1") && solver::gpu::Gpu::open().is_err() {
         eprintln!("skipped: no wgpu adapter (LSMDP_REQUIRE_GPU=1 makes this a failure)");
         return;
@@ -205,14 +205,14 @@ fn play_on_wgpu_follows_the_cpu_trajectory() {
             text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
         })
         .collect();
-    assert_eq!(records[1][0]["parameters"]["backend"], "wgpu");
-    for (cpu, gpu) in records[0][1..].iter().zip(&records[1][1..]) {
-        assert_eq!((&cpu["state"], &cpu["actions"]), (&gpu["state"], &gpu["actions"]));
-        // Beliefs agree to the tables' precision, not bit for bit (see the closing note of issue 5).
-        let (a, b) = (&cpu["beliefs"][0]["goals"], &gpu["beliefs"][0]["goals"]);
-        for goal in ["water_tree", "log_fire", "log_saw"] {
-            let d = (a[goal].as_f64().unwrap() - b[goal].as_f64().unwrap()).abs();
-            assert!(d < 1e-4, "tick {}: {goal} differs by {d}", cpu["tick"]);
-        }
+    let [mut cpu, mut gpu] = <[_; 2]>::try_from(records).unwrap();
+    assert_eq!(gpu[0]["parameters"]["backend"], "wgpu");
+    for header in [&mut cpu[0], &mut gpu[0]] {
+        header["parameters"].as_object_mut().unwrap().remove("backend");
+    }
+    assert_eq!(cpu.len(), 6, "header and five ticks");
+    // Bit for bit: every belief, trajectory step and solve count.
+    for (a, b) in cpu.iter().zip(&gpu) {
+        assert_eq!(a, b);
     }
 }

@@ -5,9 +5,14 @@
 //! over the one or two successors of a joint action (each p = 1/2 when two),
 //! `V_i(s) = max_{a_i} Q_i(s,a_i)`. Callers pass `U(s') = R̂_i(s') + γ V_i(s')`
 //! so the backup itself is lookups and multiply-adds in a fixed order.
-//! Tables are f32; each state's sum is accumulated in f64 and rounded once,
-//! which keeps the tables within 1e-6 of exact iteration (f32 accumulation
-//! drifts to about 1.3e-6 of the value scale over a solve).
+//!
+//! Tables are f32, and so is every operation here: the GPU kernels
+//! (`gpu/vi.wgsl`, which has no f64) repeat these functions operation for
+//! operation, so both backends produce the same bits. Each sum is carried
+//! exactly as `hi + lo` and rounded once, which is as accurate as f64
+//! accumulation (the tables stay within 1e-6 of exact iteration; a plain f32
+//! sum drifts to about 1.3e-6 of the value scale over a solve). `exp` is
+//! written out too ([`exp_nonpositive`]), since libm's and a GPU's differ.
 
 use world::{DistanceTables, Goal, Layout, successor_indices};
 
@@ -104,22 +109,72 @@ impl Model {
 
 /// `Q(s, ·)` of the planning `robot` from the successors of `s`, `U` at any
 /// state, and the other robot's action distribution `psi` at `s`.
+///
+/// Each sum is carried as an unevaluated pair `hi + lo` through error-free
+/// transformations ([`two_sum`], [`two_product`]) and rounded once at the end:
+/// as accurate as f64 accumulation, in f32 operations alone, so the GPU
+/// kernels (which have no f64) compute the same bits.
 #[inline]
 pub fn q_values(succ: &Successors, robot: u8, u: impl Fn(u32) -> f32, psi: &[f32; 5], move_cost: f32) -> [f32; 5] {
-    let mut q = [0.0f32; 5];
-    for (a_i, q_a) in q.iter_mut().enumerate() {
-        let mut acc = 0.0f64;
-        for (a_j, &p_j) in psi.iter().enumerate() {
+    // Eight lanes (five used) so the compiler can vectorise over a_i.
+    let (mut hi, mut lo) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for (a_j, &p_j) in psi.iter().enumerate() {
+        let p_split = split(p_j);
+        let (mut m, mut m_err) = ([0.0f32; LANES], [0.0f32; LANES]);
+        for a_i in 0..5 {
             let [s1, s2] = if robot == 0 {
                 succ[a_i * 5 + a_j]
             } else {
                 succ[a_j * 5 + a_i]
             };
-            acc += f64::from(p_j) * (0.5 * (f64::from(u(s1)) + f64::from(u(s2))));
+            // One outcome: m = U(s1) exactly (what the general case gives too).
+            (m[a_i], m_err[a_i]) = if s1 == s2 {
+                (u(s1), 0.0)
+            } else {
+                let (sum, err) = two_sum(u(s1), u(s2));
+                (0.5 * sum, 0.5 * err)
+            };
         }
-        *q_a = (acc - f64::from(action_cost(a_i, move_cost))) as f32;
+        for k in 0..LANES {
+            let (t, t_err) = two_product(p_j, p_split, m[k]);
+            let (sum, err) = two_sum(hi[k], t);
+            hi[k] = sum;
+            lo[k] += err + (t_err + p_j * m_err[k]);
+        }
     }
-    q
+    std::array::from_fn(|a_i| {
+        let (sum, err) = two_sum(hi[a_i], -action_cost(a_i, move_cost));
+        sum + (lo[a_i] + err)
+    })
+}
+
+/// Lanes of [`q_values`]'s accumulators.
+const LANES: usize = 8;
+
+/// `p + e = a · b` exactly, `p` the rounded product (Dekker's TwoProduct,
+/// the factors split by masking their low 12 mantissa bits: every partial
+/// product is exact, so fusing any of them changes nothing).
+#[inline]
+fn two_product(a: f32, (a_hi, a_lo): (f32, f32), b: f32) -> (f32, f32) {
+    let p = a * b;
+    let (b_hi, b_lo) = split(b);
+    (p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo)
+}
+
+/// `a = hi + lo` with at most 12 significant bits in each.
+#[inline]
+fn split(a: f32) -> (f32, f32) {
+    let hi = f32::from_bits(a.to_bits() & 0xffff_f000);
+    (hi, a - hi)
+}
+
+/// `s + e = a + b` exactly, `s` the rounded sum (Knuth's TwoSum: additions
+/// only, so no compiler can fuse it into something else).
+#[inline]
+fn two_sum(a: f32, b: f32) -> (f32, f32) {
+    let s = a + b;
+    let b_virtual = s - a;
+    (s, (a - (s - b_virtual)) + (b - b_virtual))
 }
 
 /// `max_a Q(s, a)`.
@@ -131,10 +186,81 @@ pub fn max_q(q: &[f32; 5]) -> f32 {
 /// exponent overflows).
 pub fn boltzmann(q: &[f32; 5]) -> [f32; 5] {
     let top = max_q(q);
-    let e = q.map(|x| (BETA * (x - top)).exp());
+    let e = q.map(|x| exp_nonpositive(BETA * (x - top)));
     let total: f32 = e.iter().sum();
     e.map(|x| x / total)
 }
 
+/// `exp(x)` for `x <= 0`, written out (as `vi.wgsl` writes it) because libm's
+/// and a GPU's `exp` differ in the last bits. Within 2 ulp of `exp`; exactly 0
+/// below -80, so no result or later quotient is subnormal.
+pub fn exp_nonpositive(x: f32) -> f32 {
+    if x < -80.0 {
+        return 0.0;
+    }
+    // x = k ln 2 + r, |r| <= ln 2 / 2, with ln 2 in two parts (Cody and Waite):
+    // k · LN2_HI is exact, so r loses nothing but LN2_LO's own rounding.
+    let k = (x * std::f32::consts::LOG2_E).round_ties_even();
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // exp(r) by Cephes' expf polynomial.
+    let mut p = 1.987_569_3e-4f32;
+    for c in [1.398_199_9e-3, 8.333_452e-3, 4.166_579_6e-2, 1.666_666_6e-1, 0.5] {
+        p = p * r + c;
+    }
+    let e = (p * (r * r) + r) + 1.0;
+    // · 2^k, k in [-116, 0]: a normal power of two.
+    e * f32::from_bits(((k as i32 + 127) as u32) << 23)
+}
+
+/// `ln 2 = LN2_HI + LN2_LO`, `LN2_HI` with nine significant bits.
+const LN2_HI: f32 = 0.693_359_4; // 355 / 512 exactly
+const LN2_LO: f32 = -2.121_944_4e-4;
+
 /// The uniform action distribution of a level-0 opponent.
 pub const UNIFORM: [f32; 5] = [0.2; 5];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_nonpositive_is_within_two_ulp_of_exp() {
+        let mut x = 0.0f32;
+        while x >= -80.0 {
+            let want = f64::from(x).exp();
+            let got = f64::from(exp_nonpositive(x));
+            let ulp = f64::from(f32::from_bits((want as f32).to_bits() + 1)) - f64::from(want as f32);
+            assert!((got - want).abs() <= 2.0 * ulp, "exp({x}) = {got}, want {want}");
+            x -= 0.000_731;
+        }
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert_eq!(exp_nonpositive(-80.5), 0.0);
+        assert_eq!(exp_nonpositive(f32::NEG_INFINITY), 0.0);
+    }
+
+    #[test]
+    fn q_values_sums_as_exactly_as_f64() {
+        // Against f64 accumulation, on awkward magnitudes and a clash.
+        let mut succ = [[0u32, 0u32]; 25];
+        for (k, pair) in succ.iter_mut().enumerate() {
+            *pair = [k as u32, (k as u32 * 7) % 25];
+        }
+        let u = |s: u32| 30.0 + (s as f32) * 1.000_1e-3 - if s.is_multiple_of(3) { 1e-5 } else { 0.0 };
+        let psi = [0.1f32, 0.333_333_34, 0.2, 0.066_666_67, 0.3];
+        for robot in 0..2u8 {
+            let q = q_values(&succ, robot, u, &psi, 0.05);
+            for (a_i, &got) in q.iter().enumerate() {
+                let mut want = if a_i == 0 { 0.0f64 } else { -f64::from(0.05f32) };
+                for (a_j, &p) in psi.iter().enumerate() {
+                    let [s1, s2] = if robot == 0 {
+                        succ[a_i * 5 + a_j]
+                    } else {
+                        succ[a_j * 5 + a_i]
+                    };
+                    want += f64::from(p) * 0.5 * (f64::from(u(s1)) + f64::from(u(s2)));
+                }
+                assert_eq!(got, want as f32, "robot {robot}, action {a_i}");
+            }
+        }
+    }
+}

@@ -1,8 +1,10 @@
-//! The wgpu backend's tables equal the CPU backend's, on lavapipe or a real
-//! GPU: cold and warm solves, uniform and mixed opponents, tiny and small
-//! worlds, 60 sweeps each. Values within 1e-5 of the value scale (the CPU
-//! accumulates each backup in f64, the GPU in f32), policies within what that
-//! allows through the Boltzmann policy (β/4 times as much).
+//! The wgpu backend's tables equal the CPU backend's bit for bit, on lavapipe
+//! or a real GPU: cold and warm solves, uniform and mixed opponents, levels 0,
+//! 1 and 2, tiny and small worlds, stopping at the planner's tolerance (equal
+//! residuals stop both after the same sweep). Both backends do the same f32
+//! operations in the same order (`solver::bellman`), so any difference is a
+//! bug: a kernel out of step with the Rust, or a shader compiler rewriting
+//! arithmetic that `vi.wgsl`'s `keep` should have fenced off.
 
 use solver::gpu::{Gpu, WgpuBackend};
 use solver::reward::MOVE_COST;
@@ -20,50 +22,60 @@ fn gpu() -> Option<Gpu> {
     }
 }
 
-fn request(robot: u8, reward: Reward, opponent: Opponent, warm_start: Option<TableId>) -> SolveRequest {
+fn request(robot: u8, reward: Reward, opponent: Opponent, warm_start: Option<TableId>, tol: f32) -> SolveRequest {
     SolveRequest {
         robot,
         reward: reward.to_f32(),
         move_cost: MOVE_COST,
         opponent,
         warm_start,
-        // A fixed number of sweeps: stopping at a tolerance, a residual right at
-        // it may stop one backend a sweep before the other.
-        tol: 0.0,
-        max_sweeps: 60,
+        tol,
+        max_sweeps: 200,
         query_states: Vec::new(),
     }
 }
 
-/// Solves `r` on both backends and compares the tables.
+/// Solves `r` on both backends and compares the tables and answers.
 fn both(cpu: &mut CpuBackend, gpu: &mut WgpuBackend, r: &SolveRequest, label: &str) -> TableId {
     let id = r.table_id();
     let a = cpu.solve_batch(&[(id, r)]).unwrap()[0];
     let b = gpu.solve_batch(&[(id, r)]).unwrap()[0];
-    assert_eq!((a.sweeps, b.sweeps), (60, 60), "{label}: sweeps");
+    assert_eq!(
+        (a.sweeps, a.residual.to_bits()),
+        (b.sweeps, b.residual.to_bits()),
+        "{label}: sweeps and residual"
+    );
+    assert!(
+        a.sweeps > 1 && a.sweeps < r.max_sweeps,
+        "{label}: converged in {} sweeps",
+        a.sweeps
+    );
     let (va, pa) = cpu.read_table(id).unwrap();
     let (vb, pb) = gpu.read_table(id).unwrap();
-    let scale = va.iter().fold(1.0f32, |m, v| m.max(v.abs()));
-    let worst = va.iter().zip(&vb).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
-    assert!(
-        worst <= 1e-5 * scale,
-        "{label}: values differ by {worst} at scale {scale}"
-    );
-    let worst = pa.iter().zip(&pb).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
-    // ψ ∝ exp(βQ): a difference dQ in Q moves ψ by at most β·dQ/4.
-    let bound = solver::reward::BETA / 4.0 * 1e-5 * scale;
-    assert!(worst <= bound, "{label}: policies differ by {worst} (bound {bound})");
+    same_bits(&format!("{label}: values"), &va, &vb);
+    same_bits(&format!("{label}: policies"), &pa, &pb);
     // Q and policy at a few states, as a robot asks for them.
     let states: Vec<u32> = cpu.model().valid().iter().step_by(997).copied().collect();
-    let (qa, _) = cpu.query(id, r, &states).unwrap();
-    let (qb, _) = gpu.query(id, r, &states).unwrap();
-    for (x, y) in qa.iter().flatten().zip(qb.iter().flatten()) {
-        assert!((x - y).abs() <= 1e-5 * scale, "{label}: query Q {x} vs {y}");
-    }
+    let (qa, ya) = cpu.query(id, r, &states).unwrap();
+    let (qb, yb) = gpu.query(id, r, &states).unwrap();
+    same_bits(&format!("{label}: query Q"), qa.as_flattened(), qb.as_flattened());
+    same_bits(&format!("{label}: query policy"), ya.as_flattened(), yb.as_flattened());
     id
 }
 
-fn parity_on(name: &str) {
+/// Asserts two tables are equal bit for bit, saying how far apart they are if not.
+fn same_bits(label: &str, cpu: &[f32], gpu: &[f32]) {
+    assert_eq!(cpu.len(), gpu.len(), "{label}: lengths");
+    let differ = cpu.iter().zip(gpu).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+    let worst = cpu.iter().zip(gpu).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+    assert!(
+        differ == 0,
+        "{label}: {differ} of {} entries differ, by up to {worst:e}",
+        cpu.len()
+    );
+}
+
+fn parity_on(name: &str, tol: f32) {
     let Some(gpu) = gpu() else { return };
     let layout = Layout::builtin(name).unwrap();
     let mut cpu = CpuBackend::new(&layout, 2).unwrap();
@@ -76,7 +88,7 @@ fn parity_on(name: &str) {
             both(
                 &mut cpu,
                 &mut wgpu,
-                &request(1, Reward::physical(p, 1), Opponent::Uniform, None),
+                &request(1, Reward::physical(p, 1), Opponent::Uniform, None, tol),
                 "level 0",
             )
         })
@@ -87,7 +99,7 @@ fn parity_on(name: &str) {
     let level1 = both(
         &mut cpu,
         &mut wgpu,
-        &request(0, reward, mixture.clone(), None),
+        &request(0, reward, mixture.clone(), None, tol),
         "level 1",
     );
     // Level 2: red against a mixture of yellow's level-1 table, warm-started.
@@ -97,16 +109,18 @@ fn parity_on(name: &str) {
         Reward::physical(&pairs[0], 1) + Reward::base(Goal::WaterTree, 0) * 0.5,
         level2,
         Some(red[0]),
+        tol,
     );
     both(&mut cpu, &mut wgpu, &warm, "level 2, warm start");
 }
 
 #[test]
 fn wgpu_tables_equal_cpu_tables_on_the_tiny_world() {
-    parity_on("tiny");
+    parity_on("tiny", 1e-4);
 }
 
 #[test]
 fn wgpu_tables_equal_cpu_tables_on_the_small_world() {
-    parity_on("small");
+    // A looser tolerance than the planner's keeps the test short on lavapipe.
+    parity_on("small", 0.1);
 }

@@ -12,7 +12,7 @@ use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
 use crate::backend::{Backend, SolveError, SolveStats};
 use crate::bellman::Model;
 use crate::request::{Opponent, SolveRequest, TableId};
-use crate::reward::GAMMA;
+use crate::reward::{BETA, GAMMA};
 
 const VI_WGSL: &str = include_str!("vi.wgsl");
 
@@ -132,7 +132,7 @@ impl WgpuBackend {
             p.slot,
             p.tol.to_bits(),
             p.weight.to_bits(),
-            0,
+            BETA.to_bits(),
             0,
         ];
         let params = self.gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

@@ -17,8 +17,9 @@ struct Params {
     slot: u32,
     tol: f32,
     weight: f32,
-    pad0: u32,
-    pad1: u32,
+    beta: f32,
+    // Always 0, but unknown to the compiler: see `keep`.
+    opaque_zero: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -46,24 +47,86 @@ fn psi_at(pos: u32, a: u32) -> f32 {
     return psi[pos * 5u + a];
 }
 
-// Q(s, ·) of the planning robot, as `solver::bellman::q_values`.
+// Q(s, ·) of the planning robot, as `solver::bellman::q_values`: the same
+// f32 operations in the same order, each sum carried as hi + lo through
+// error-free transformations and rounded once.
 fn q_values(pos: u32) -> array<f32, 5> {
     let s = valid[pos];
     var q: array<f32, 5>;
     for (var ai = 0u; ai < 5u; ai++) {
-        var acc = 0.0;
+        var hi = 0.0;
+        var lo = 0.0;
         for (var aj = 0u; aj < 5u; aj++) {
+            let p = psi_at(pos, aj);
             var pair: vec2<u32>;
             if params.robot == 0u {
                 pair = successors(s, params.cells, ai, aj);
             } else {
                 pair = successors(s, params.cells, aj, ai);
             }
-            acc = acc + psi_at(pos, aj) * (0.5 * (u[pair.x] + u[pair.y]));
+            var m = u[pair.x];
+            var m_err = 0.0;
+            if pair.x != pair.y {
+                let sum = two_sum(u[pair.x], u[pair.y]);
+                m = 0.5 * sum.x;
+                m_err = 0.5 * sum.y;
+            }
+            let t = two_product(p, m);
+            let acc = two_sum(hi, t.x);
+            hi = acc.x;
+            lo = lo + (acc.y + (t.y + keep(p * m_err)));
         }
-        q[ai] = acc - select(params.move_cost, 0.0, ai == 0u);
+        let last = two_sum(hi, -select(params.move_cost, 0.0, ai == 0u));
+        q[ai] = last.x + (lo + last.y);
     }
     return q;
+}
+
+// x, as a value the shader compiler cannot see into. WGSL lets a compiler
+// simplify (a + b) - a to b, or fuse a * b + c into one rounding; either breaks
+// the error-free transformations and the bit-for-bit match with the CPU. An
+// xor with a uniform zero stops both and costs one integer operation.
+fn keep(x: f32) -> f32 {
+    return bitcast<f32>(bitcast<u32>(x) ^ params.opaque_zero);
+}
+
+// (s, e) with s + e = a + b exactly (Knuth's TwoSum).
+fn two_sum(a: f32, b: f32) -> vec2<f32> {
+    let s = keep(a + b);
+    let b_virtual = keep(s - a);
+    let a_virtual = keep(s - b_virtual);
+    return vec2<f32>(s, (a - a_virtual) + (b - b_virtual));
+}
+
+// a = hi + lo, at most 12 significant bits in each.
+fn split(a: f32) -> vec2<f32> {
+    let hi = bitcast<f32>(bitcast<u32>(a) & 0xfffff000u);
+    return vec2<f32>(hi, a - hi);
+}
+
+// (p, e) with p + e = a · b exactly (Dekker's TwoProduct).
+fn two_product(a: f32, b: f32) -> vec2<f32> {
+    let p = keep(a * b);
+    let x = split(a);
+    let y = split(b);
+    return vec2<f32>(p, ((x.x * y.x - p) + x.x * y.y + x.y * y.x) + x.y * y.y);
+}
+
+// exp(x) for x <= 0, as `solver::bellman::exp_nonpositive` (constants by bits).
+fn exp_nonpositive(x: f32) -> f32 {
+    if x < -80.0 {
+        return 0.0;
+    }
+    let k = round(x * bitcast<f32>(0x3fb8aa3bu));
+    let r = (x - k * 0.693359375) - keep(k * bitcast<f32>(0xb95e8083u));
+    var p = bitcast<f32>(0x39506968u);
+    p = keep(p * r) + bitcast<f32>(0x3ab743ceu);
+    p = keep(p * r) + bitcast<f32>(0x3c088908u);
+    p = keep(p * r) + bitcast<f32>(0x3d2aa9c1u);
+    p = keep(p * r) + bitcast<f32>(0x3e2aaaaau);
+    p = keep(p * r) + 0.5;
+    let e = keep(keep(p * (r * r)) + r) + 1.0;
+    return e * bitcast<f32>(u32(i32(k) + 127) << 23u);
 }
 
 fn max_q(q: array<f32, 5>) -> f32 {
@@ -81,7 +144,7 @@ fn fill_u(@builtin(global_invocation_id) id: vec3<u32>) {
     if pos >= params.count || converged() {
         return;
     }
-    u[valid[pos]] = out[pos] + params.gamma * values[pos];
+    u[valid[pos]] = out[pos] + keep(params.gamma * values[pos]);
 }
 
 // One Jacobi sweep; the residual is max|ΔV| (non-negative floats order as their bits).
@@ -111,7 +174,7 @@ fn mix(@builtin(global_invocation_id) id: vec3<u32>) {
     if i >= params.count * 5u {
         return;
     }
-    psi[i] = psi[i] + params.weight * out[i];
+    psi[i] = psi[i] + keep(params.weight * out[i]);
 }
 
 // The Boltzmann policy of the current U, into `out` (five per state).
@@ -126,7 +189,7 @@ fn policy(@builtin(global_invocation_id) id: vec3<u32>) {
     var e: array<f32, 5>;
     var total = 0.0;
     for (var a = 0u; a < 5u; a++) {
-        e[a] = exp(5.0 * (q[a] - top));
+        e[a] = exp_nonpositive(keep(params.beta * (q[a] - top)));
         total = total + e[a];
     }
     for (var a = 0u; a < 5u; a++) {
