@@ -222,6 +222,8 @@ impl SolveResultMsg {
     pub const INVALID: u32 = 2;
     /// The solver is too busy; retry later.
     pub const BUSY: u32 = 3;
+    /// The request's tables would not fit the solver's device memory.
+    pub const OUT_OF_MEMORY: u32 = 4;
 }
 
 /// Asks the solver for one of its tables.

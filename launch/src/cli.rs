@@ -131,7 +131,7 @@ pub fn local_solver(
     layout: &Layout,
     planner: &agents::args::PlannerArgs,
 ) -> anyhow::Result<solver::Solver<Box<dyn solver::Backend>>> {
-    let backend = solver::open_backend(planner.backend, layout, planner.threads)?;
+    let backend = solver::open_backend(planner.backend, layout, planner.threads, Default::default())?;
     Ok(solver::Solver::new(backend, solver::solver::DEFAULT_BUDGET_BYTES))
 }
 

@@ -15,6 +15,9 @@ pub enum SolveError {
     /// A request that makes no sense (robot, weights, states, tolerances).
     #[error("invalid solve request: {0}")]
     Invalid(String),
+    /// The tables a request needs would not fit the device's memory.
+    #[error("out of device memory: {0}")]
+    OutOfMemory(String),
     /// No solver answered (a remote solver is down or unreachable).
     #[error("the solver is unavailable: {0}")]
     Unavailable(String),

@@ -8,15 +8,16 @@
 //!
 //! Tables are f32, and so is every operation here: the GPU kernels
 //! (`gpu/vi.wgsl`, which has no f64) repeat these functions operation for
-//! operation, so both backends produce the same bits. Each sum is carried
-//! exactly as `hi + lo` and rounded once, which is as accurate as f64
+//! operation, so both backends produce the same bits. [`q_values`] forms the
+//! large part of each sum exactly and rounds once, as accurate as f64
 //! accumulation (the tables stay within 1e-6 of exact iteration; a plain f32
 //! sum drifts to about 1.3e-6 of the value scale over a solve). `exp` is
 //! written out too ([`exp_nonpositive`]), since libm's and a GPU's differ.
 
 use world::{DistanceTables, Goal, Layout, successor_indices};
 
-use crate::reward::{BETA, action_cost};
+use crate::request::SolveRequest;
+use crate::reward::{BETA, GAMMA, action_cost};
 
 /// The 25 joint actions' successors from one state, `[a0 * 5 + a1]`, each as
 /// two dense indices (the same one twice when there is a single outcome).
@@ -105,58 +106,85 @@ impl Model {
     pub fn successors(&self, s: u32) -> Successors {
         successor_indices(&self.layout, s)
     }
+
+    /// `Q(s, ·)` of `request` from the values `value(s')` of a solved table,
+    /// the opponent acting by `psi` at `s`: a query's answer.
+    pub fn q_at(&self, s: u32, request: &SolveRequest, psi: &[f32; 5], value: impl Fn(u32) -> f32) -> [f32; 5] {
+        let u = |s2: u32| self.state_reward(&request.reward, s2) + GAMMA * value(s2);
+        q_values(&self.successors(s), request.robot, u, psi, request.move_cost)
+    }
+}
+
+/// `ψ̄(·|s) = Σ_h w_h ψ_h(·|s)` from each hypothesis' weight and five
+/// probabilities at `s`, summed in the mixture's order.
+pub fn mix<'a>(terms: impl IntoIterator<Item = (f32, &'a [f32])>) -> [f32; 5] {
+    let mut acc = [0.0f32; 5];
+    for (w, row) in terms {
+        for (o, p) in acc.iter_mut().zip(row) {
+            *o += w * p;
+        }
+    }
+    acc
 }
 
 /// `Q(s, ·)` of the planning `robot` from the successors of `s`, `U` at any
 /// state, and the other robot's action distribution `psi` at `s`.
 ///
-/// Each sum is carried as an unevaluated pair `hi + lo` through error-free
-/// transformations ([`two_sum`], [`two_product`]) and rounded once at the end:
-/// as accurate as f64 accumulation, in f32 operations alone, so the GPU
-/// kernels (which have no f64) compute the same bits.
+/// Written so that f32 operations alone give the accuracy of f64
+/// accumulation (WGSL has no f64, and the GPU kernels repeat this function
+/// operation for operation, so both backends compute the same bits). With
+/// `m_j` the expected `U` after `(a_i, a_j)` and `r = m_0`,
+///
+/// `Σ_j ψ_j m_j = r · Σ_j ψ_j + Σ_j ψ_j (m_j − r)`:
+///
+/// the large first term is formed exactly ([`two_sum`], [`two_product`]), and
+/// the second sums small differences, whose roundings are small too.
 #[inline]
 pub fn q_values(succ: &Successors, robot: u8, u: impl Fn(u32) -> f32, psi: &[f32; 5], move_cost: f32) -> [f32; 5] {
-    // Eight lanes (five used) so the compiler can vectorise over a_i.
-    let (mut hi, mut lo) = ([0.0f32; LANES], [0.0f32; LANES]);
-    for (a_j, &p_j) in psi.iter().enumerate() {
-        let p_split = split(p_j);
-        let (mut m, mut m_err) = ([0.0f32; LANES], [0.0f32; LANES]);
-        for a_i in 0..5 {
-            let [s1, s2] = if robot == 0 {
-                succ[a_i * 5 + a_j]
-            } else {
-                succ[a_j * 5 + a_i]
-            };
-            // One outcome: m = U(s1) exactly (what the general case gives too).
-            (m[a_i], m_err[a_i]) = if s1 == s2 {
-                (u(s1), 0.0)
-            } else {
-                let (sum, err) = two_sum(u(s1), u(s2));
-                (0.5 * sum, 0.5 * err)
-            };
+    // Σ_j ψ_j exactly, as mass + mass_err.
+    let (mut mass, mut mass_err) = (0.0f32, 0.0f32);
+    for &p in psi {
+        let (sum, err) = two_sum(mass, p);
+        mass = sum;
+        mass_err += err;
+    }
+    // m(a_i, a_j) exactly, as m + m_err: the mean U of the one or two outcomes.
+    let expected = |a_i: usize, a_j: usize| {
+        let [s1, s2] = if robot == 0 {
+            succ[a_i * 5 + a_j]
+        } else {
+            succ[a_j * 5 + a_i]
+        };
+        if s1 == s2 {
+            (u(s1), 0.0)
+        } else {
+            let (sum, err) = two_sum(u(s1), u(s2));
+            (0.5 * sum, 0.5 * err)
         }
-        for k in 0..LANES {
-            let (t, t_err) = two_product(p_j, p_split, m[k]);
-            let (sum, err) = two_sum(hi[k], t);
-            hi[k] = sum;
-            lo[k] += err + (t_err + p_j * m_err[k]);
+    };
+    let r: [f32; 5] = std::array::from_fn(|a_i| expected(a_i, 0).0);
+    // a_j outer, so the five sums run side by side.
+    let mut small = [0.0f32; 5];
+    for (a_j, &p) in psi.iter().enumerate() {
+        for a_i in 0..5 {
+            let (m, m_err) = expected(a_i, a_j);
+            small[a_i] += p * (m - r[a_i]) + p * m_err;
         }
     }
     std::array::from_fn(|a_i| {
-        let (sum, err) = two_sum(hi[a_i], -action_cost(a_i, move_cost));
-        sum + (lo[a_i] + err)
+        let (t, t_err) = two_product(r[a_i], mass);
+        let (q, q_err) = two_sum(t, -action_cost(a_i, move_cost));
+        q + (q_err + (t_err + (r[a_i] * mass_err + small[a_i])))
     })
 }
-
-/// Lanes of [`q_values`]'s accumulators.
-const LANES: usize = 8;
 
 /// `p + e = a · b` exactly, `p` the rounded product (Dekker's TwoProduct,
 /// the factors split by masking their low 12 mantissa bits: every partial
 /// product is exact, so fusing any of them changes nothing).
 #[inline]
-fn two_product(a: f32, (a_hi, a_lo): (f32, f32), b: f32) -> (f32, f32) {
+fn two_product(a: f32, b: f32) -> (f32, f32) {
     let p = a * b;
+    let (a_hi, a_lo) = split(a);
     let (b_hi, b_lo) = split(b);
     (p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo)
 }

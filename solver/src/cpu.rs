@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use world::Layout;
 
 use crate::backend::{Backend, SolveError, SolveStats};
-use crate::bellman::{Model, Successors, UNIFORM, boltzmann, max_q, q_values};
+use crate::bellman::{Model, Successors, UNIFORM, boltzmann, max_q, mix, q_values};
 use crate::request::{Opponent, SolveRequest, TableId};
 use crate::reward::GAMMA;
 
@@ -216,13 +216,7 @@ impl CpuBackend {
 
 /// `Σ_h w_h ψ_h(·|s)` at valid position `pos`, summed in the mixture's order.
 fn mix_at(tables: &[(f32, &Table)], pos: usize) -> [f32; 5] {
-    let mut acc = [0.0f32; 5];
-    for (w, t) in tables {
-        for (o, p) in acc.iter_mut().zip(&t.policy[pos * 5..pos * 5 + 5]) {
-            *o += w * p;
-        }
-    }
-    acc
+    mix(tables.iter().map(|(w, t)| (*w, &t.policy[pos * 5..pos * 5 + 5])))
 }
 
 /// `ψ̄` at valid position `pos`.
@@ -349,12 +343,8 @@ impl Backend for CpuBackend {
                     mix_at(&tables, pos)
                 }
             };
-            let u = |s2: u32| {
-                let p2 = self.position[s2 as usize] as usize;
-                self.model.state_reward(&request.reward, s2) + GAMMA * table.values[p2]
-            };
-            let succ = self.model.successors(s);
-            qs.push(q_values(&succ, request.robot, u, &psi, request.move_cost));
+            let value = |s2: u32| table.values[self.position[s2 as usize] as usize];
+            qs.push(self.model.q_at(s, request, &psi, value));
             policies.push(table.policy[pos * 5..pos * 5 + 5].try_into().expect("five actions"));
         }
         Ok((qs, policies))

@@ -5,7 +5,7 @@ use world::Layout;
 use crate::backend::{Backend, SolveError, SolveStats};
 use crate::bellman::Model;
 use crate::cpu::CpuBackend;
-use crate::gpu::{Gpu, WgpuBackend};
+use crate::gpu::{DeviceBudget, Gpu, WgpuBackend};
 use crate::request::{SolveRequest, TableId};
 
 /// Which backend to solve on.
@@ -45,15 +45,21 @@ fn real_gpu() -> Option<Gpu> {
     Gpu::open().ok().filter(Gpu::is_real_gpu)
 }
 
-/// Opens the chosen backend for `layout`.
-pub fn open_backend(choice: BackendChoice, layout: &Layout, threads: usize) -> Result<Box<dyn Backend>, SolveError> {
+/// Opens the chosen backend for `layout`: the CPU's on `threads` threads, or
+/// wgpu's within `budget`.
+pub fn open_backend(
+    choice: BackendChoice,
+    layout: &Layout,
+    threads: usize,
+    budget: DeviceBudget,
+) -> Result<Box<dyn Backend>, SolveError> {
     let gpu = match choice {
         BackendChoice::Cpu => None,
         BackendChoice::Wgpu => Some(Gpu::open().map_err(|e| SolveError::Unavailable(e.to_string()))?),
         BackendChoice::Auto => real_gpu(),
     };
     Ok(match gpu {
-        Some(gpu) => Box::new(WgpuBackend::new(layout, gpu)?),
+        Some(gpu) => Box::new(WgpuBackend::new(layout, gpu, budget)?),
         None => Box::new(CpuBackend::new(layout, threads)?),
     })
 }

@@ -81,7 +81,12 @@ impl<B: Backend> Solver<B> {
                 fresh.push((*id, r));
             }
         }
-        let stats = self.backend.solve_batch(&fresh)?;
+        // Out of device memory: make room by dropping every table this batch
+        // does not use, and try once more.
+        let stats = match self.backend.solve_batch(&fresh) {
+            Err(SolveError::OutOfMemory(_)) if self.evict_unused() > 0 => self.backend.solve_batch(&fresh)?,
+            answer => answer?,
+        };
         for ((id, _), s) in fresh.iter().zip(&stats) {
             let bytes = self.backend.table_bytes(*id).unwrap_or(0);
             self.stats.sweeps += u64::from(s.sweeps);
@@ -133,6 +138,27 @@ impl<B: Backend> Solver<B> {
         Ok(())
     }
 
+    /// Evicts every table the batch in flight does not use; returns how many.
+    fn evict_unused(&mut self) -> usize {
+        let unused: Vec<TableId> = self
+            .entries
+            .iter()
+            .filter(|(_, e)| e.last_used < self.clock)
+            .map(|(id, _)| *id)
+            .collect();
+        for id in &unused {
+            self.drop_table(*id);
+        }
+        unused.len()
+    }
+
+    /// Frees table `id`; returns the bytes it held.
+    fn drop_table(&mut self, id: TableId) -> usize {
+        self.backend.remove(id);
+        self.stats.evicted += 1;
+        self.entries.remove(&id).map_or(0, |e| e.bytes)
+    }
+
     fn evict(&mut self) {
         let mut held = self.table_bytes();
         while held > self.budget_bytes {
@@ -143,9 +169,7 @@ impl<B: Backend> Solver<B> {
                 .min_by_key(|(id, e)| (e.last_used, **id))
                 .map(|(id, _)| *id);
             let Some(id) = oldest else { break };
-            held -= self.entries.remove(&id).map_or(0, |e| e.bytes);
-            self.backend.remove(id);
-            self.stats.evicted += 1;
+            held -= self.drop_table(id);
         }
     }
 }

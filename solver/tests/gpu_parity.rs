@@ -6,7 +6,7 @@
 //! bug: a kernel out of step with the Rust, or a shader compiler rewriting
 //! arithmetic that `vi.wgsl`'s `keep` should have fenced off.
 
-use solver::gpu::{Gpu, WgpuBackend};
+use solver::gpu::{DeviceBudget, Gpu, WgpuBackend};
 use solver::reward::MOVE_COST;
 use solver::{Backend, CpuBackend, Opponent, Reward, SolveRequest, TableId};
 use world::{Goal, Layout};
@@ -75,11 +75,17 @@ fn same_bits(label: &str, cpu: &[f32], gpu: &[f32]) {
     );
 }
 
-fn parity_on(name: &str, tol: f32) {
-    let Some(gpu) = gpu() else { return };
+/// Levels 0, 1 and 2 on world `name`, the wgpu backend binding at most
+/// `binding_bytes` at once; returns how many slices it ran in.
+fn parity_on(name: &str, tol: f32, binding_bytes: Option<u64>) -> usize {
+    let Some(gpu) = gpu() else { return 0 };
     let layout = Layout::builtin(name).unwrap();
     let mut cpu = CpuBackend::new(&layout, 2).unwrap();
-    let mut wgpu = WgpuBackend::new(&layout, gpu).unwrap();
+    let budget = DeviceBudget {
+        binding_bytes,
+        memory_bytes: None,
+    };
+    let mut wgpu = WgpuBackend::new(&layout, gpu, budget).unwrap();
     // Level 0: red's two goal pairs against a uniform yellow.
     let pairs = [[Goal::WaterTree, Goal::LogFire], [Goal::LogFire, Goal::LogSaw]];
     let red: Vec<TableId> = pairs
@@ -112,15 +118,24 @@ fn parity_on(name: &str, tol: f32) {
         tol,
     );
     both(&mut cpu, &mut wgpu, &warm, "level 2, warm start");
+    wgpu.slices()
 }
 
 #[test]
 fn wgpu_tables_equal_cpu_tables_on_the_tiny_world() {
-    parity_on("tiny", 1e-4);
+    assert_eq!(parity_on("tiny", 1e-4, None), 1);
+}
+
+#[test]
+fn tables_split_across_many_bindings_equal_cpu_tables() {
+    // 192 KiB bindings cut the tiny world's tables into slices, each with its
+    // own window of U: the paper world's case on lavapipe, made small.
+    let slices = parity_on("tiny", 1e-4, Some(192 << 10));
+    assert!(slices > 4 || gpu().is_none(), "{slices} slices");
 }
 
 #[test]
 fn wgpu_tables_equal_cpu_tables_on_the_small_world() {
     // A looser tolerance than the planner's keeps the test short on lavapipe.
-    parity_on("small", 0.1);
+    parity_on("small", 0.1, None);
 }

@@ -9,6 +9,7 @@ use bus_schemas::{
     Bus, Command, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, SolverStatsMsg, send,
 };
 use clap::Parser;
+use solver::gpu::DeviceBudget;
 use solver::{Backend, BackendChoice, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId, open_backend};
 use world::Layout;
 
@@ -31,6 +32,9 @@ struct Args {
     /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
+    /// Device memory the wgpu backend may hold, in MiB [default: whatever the adapter can allocate].
+    #[arg(long, value_name = "MIB")]
+    gpu_memory_mib: Option<u64>,
 }
 
 fn main() -> ExitCode {
@@ -58,7 +62,15 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let stats_publisher = bus.stats_publisher()?;
     let commands = bus.command_subscriber()?;
     let mut solver = Solver::new(
-        open_backend(args.backend, &layout, args.threads)?,
+        open_backend(
+            args.backend,
+            &layout,
+            args.threads,
+            DeviceBudget {
+                binding_bytes: None,
+                memory_bytes: args.gpu_memory_mib.map(|m| m << 20),
+            },
+        )?,
         args.budget_mib << 20,
     );
     let _hello = bus.say_hello(Role::Solver, 0)?;
@@ -183,6 +195,7 @@ fn encode(r: &SolveResult) -> SolveResultMsg {
 fn refusal(e: &SolveError) -> SolveResultMsg {
     match e {
         SolveError::UnknownTable(id) => empty(SolveResultMsg::UNKNOWN_TABLE, *id),
+        SolveError::OutOfMemory(_) => empty(SolveResultMsg::OUT_OF_MEMORY, 0),
         _ => empty(SolveResultMsg::INVALID, 0),
     }
 }

@@ -1,6 +1,11 @@
 //! The wgpu backend: the CPU backend's value iteration in `vi.wgsl`, tables in
 //! device buffers. Only what a request needs comes back to the host: the
-//! residual of each sweep, and Q and the policy at the query states.
+//! residual of each sweep, and the policy and successor values at the query
+//! states (their Q is computed on the host, by the CPU backend's code).
+//!
+//! A table may be larger than one binding (the paper world's dense U is
+//! 400 MB; lavapipe binds 128 MiB): every kernel then runs slice by slice
+//! ([`Slice`]), each binding a range of each buffer.
 
 use std::collections::HashMap;
 
@@ -10,7 +15,7 @@ use world::Layout;
 
 use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
 use crate::backend::{Backend, SolveError, SolveStats};
-use crate::bellman::Model;
+use crate::bellman::{Model, UNIFORM, mix};
 use crate::request::{Opponent, SolveRequest, TableId};
 use crate::reward::{BETA, GAMMA};
 
@@ -18,6 +23,17 @@ const VI_WGSL: &str = include_str!("vi.wgsl");
 
 /// Sweeps encoded into one submission.
 const SWEEPS_PER_SUBMISSION: u32 = 16;
+
+/// What the backend may use of the adapter. Both default to the adapter's
+/// own: its binding limit, and its memory (an allocation it refuses).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DeviceBudget {
+    /// The largest range bound at once, if lower than the adapter's limit.
+    pub binding_bytes: Option<u64>,
+    /// Device memory the backend may hold (tables and a solve's scratch),
+    /// for sharing a GPU; a request that would exceed it is refused.
+    pub memory_bytes: Option<u64>,
+}
 
 /// A table on the device.
 struct GpuTable {
@@ -32,7 +48,17 @@ struct Kernels {
     sweep: wgpu::ComputePipeline,
     mix: wgpu::ComputePipeline,
     policy: wgpu::ComputePipeline,
-    query: wgpu::ComputePipeline,
+}
+
+/// A run of valid positions whose every binding fits the binding limit: the
+/// tables indexed by position are bound from `start`, and the dense `U` from
+/// `u_base`, low enough to hold every successor of the run's states.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Slice {
+    start: u32,
+    len: u32,
+    u_base: u32,
+    u_len: u32,
 }
 
 /// Value iteration on a wgpu adapter.
@@ -42,18 +68,39 @@ pub struct WgpuBackend {
     kernels: Kernels,
     neighbours: wgpu::Buffer,
     valid: wgpu::Buffer,
+    /// Bound in place of the mixture when the opponent is uniform.
+    no_mixture: wgpu::Buffer,
+    slices: Vec<Slice>,
+    memory_limit: Option<u64>,
     tables: HashMap<TableId, GpuTable>,
     backups: u64,
 }
 
-/// The buffers one dispatch binds, in binding order 1..7.
-struct Bindings<'a> {
-    valid: &'a wgpu::Buffer,
-    u: &'a wgpu::Buffer,
-    values: &'a wgpu::Buffer,
-    psi: &'a wgpu::Buffer,
-    residual: &'a wgpu::Buffer,
-    out: &'a wgpu::Buffer,
+/// One binding: a range of a buffer, in bytes.
+#[derive(Clone, Copy)]
+struct Range<'a> {
+    buffer: &'a wgpu::Buffer,
+    offset: u64,
+    size: u64,
+}
+
+impl<'a> Range<'a> {
+    fn whole(buffer: &'a wgpu::Buffer) -> Range<'a> {
+        Range {
+            buffer,
+            offset: 0,
+            size: buffer.size(),
+        }
+    }
+
+    /// Elements `start .. start + len` of `width` floats each.
+    fn rows(buffer: &'a wgpu::Buffer, start: u32, len: u32, width: u64) -> Range<'a> {
+        Range {
+            buffer,
+            offset: u64::from(start) * width * 4,
+            size: u64::from(len.max(1)) * width * 4,
+        }
+    }
 }
 
 /// What one dispatch is told.
@@ -66,62 +113,97 @@ struct Params {
     slot: u32,
     tol: f32,
     weight: f32,
+    u_base: u32,
 }
 
 fn gpu_error(e: GpuError) -> SolveError {
     SolveError::Unavailable(e.to_string())
 }
 
+/// Mebibytes, for messages.
+fn mib(bytes: u64) -> String {
+    format!("{:.1}", bytes as f64 / f64::from(1 << 20))
+}
+
 impl WgpuBackend {
-    /// A backend for `layout` on an opened adapter. Refuses a layout whose
-    /// tables would not fit one binding of the adapter.
-    pub fn new(layout: &Layout, gpu: Gpu) -> Result<WgpuBackend, SolveError> {
+    /// A backend for `layout` on an opened adapter, within `budget`. Refuses a
+    /// layout whose tables would not fit the adapter's largest buffer.
+    pub fn new(layout: &Layout, gpu: Gpu, budget: DeviceBudget) -> Result<WgpuBackend, SolveError> {
         let model = Model::new(layout);
+        let limits = gpu.limits();
         let dense = u64::from(layout.num_states()) * 4;
-        let policy = model.valid().len() as u64 * 20;
-        let limit = gpu.limits().max_storage_buffer_binding_size;
-        if dense.max(policy) > limit {
+        let rows = model.valid().len() as u64 * 20;
+        if dense.max(rows) > limits.max_buffer_size {
             return Err(SolveError::Invalid(format!(
-                "a {}x{} world needs {} MiB buffers; this adapter binds at most {} MiB (tables are not split yet)",
+                "a {}x{} world needs {} MiB buffers; this adapter allows at most {} MiB",
                 layout.width(),
                 layout.height(),
-                dense.max(policy) >> 20,
-                limit >> 20
+                mib(dense.max(rows)),
+                mib(limits.max_buffer_size)
             )));
         }
+        let binding = budget
+            .binding_bytes
+            .unwrap_or(u64::MAX)
+            .min(limits.max_storage_buffer_binding_size);
+        let align = u64::from(limits.min_storage_buffer_offset_alignment);
+        let neighbour_cells = neighbour_table(layout);
+        let slices = slices(&model, &neighbour_cells, binding, align).map_err(SolveError::Invalid)?;
         let kernels = gpu.checked(|| Kernels::new(&gpu)).map_err(gpu_error)?;
-        let neighbours = gpu.storage("neighbours", bytemuck::cast_slice(&neighbour_table(layout)));
+        let neighbours = gpu.storage("neighbours", bytemuck::cast_slice(&neighbour_cells));
         let valid = gpu.storage("valid", bytemuck::cast_slice(model.valid()));
+        let no_mixture = gpu.storage("no mixture", &[0; 20]);
         Ok(WgpuBackend {
             gpu,
             model,
             kernels,
             neighbours,
             valid,
+            no_mixture,
+            slices,
+            memory_limit: budget.memory_bytes,
             tables: HashMap::new(),
             backups: 0,
         })
     }
 
+    /// How many slices each kernel runs in (1 when every table fits a binding).
+    pub fn slices(&self) -> usize {
+        self.slices.len()
+    }
+
+    /// Bytes of device memory held: the layout's buffers and every table.
+    pub fn memory_in_use(&self) -> u64 {
+        let tables: u64 = self.tables.values().map(|t| t.values.size() + t.policy.size()).sum();
+        self.neighbours.size() + self.valid.size() + tables
+    }
+
+    /// A zeroed device buffer of `floats` floats.
     fn buffer(&self, label: &str, floats: usize) -> wgpu::Buffer {
-        self.gpu.storage(label, &vec![0u8; floats.max(1) * 4])
+        self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: floats.max(1) as u64 * 4,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
     }
 
     fn table(&self, id: TableId) -> Result<&GpuTable, SolveError> {
         self.tables.get(&id).ok_or(SolveError::UnknownTable(id.0))
     }
 
-    /// Encodes one dispatch of `pipeline` over `threads` threads.
+    /// Encodes one dispatch of `pipeline` over `threads` threads, binding
+    /// `valid, u, values, psi, residual, out` (bindings 2..7).
     fn dispatch(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         pipeline: &wgpu::ComputePipeline,
         p: Params,
-        b: &Bindings,
+        ranges: [Range; 6],
         threads: u32,
     ) {
         let (x, y, row) = dispatch_size(threads, self.gpu.limits().max_compute_workgroups_per_dimension);
-        let words: [u32; 12] = [
+        let words: [u32; 16] = [
             self.model.layout().cells() as u32,
             p.count,
             row,
@@ -133,6 +215,10 @@ impl WgpuBackend {
             p.tol.to_bits(),
             p.weight.to_bits(),
             BETA.to_bits(),
+            0, // opaque_zero
+            p.u_base,
+            0,
+            0,
             0,
         ];
         let params = self.gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -140,22 +226,18 @@ impl WgpuBackend {
             contents: bytemuck::cast_slice(&words),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let buffers = [
-            &params,
-            &self.neighbours,
-            b.valid,
-            b.u,
-            b.values,
-            b.psi,
-            b.residual,
-            b.out,
-        ];
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
+        let all = [Range::whole(&params), Range::whole(&self.neighbours)];
+        let entries: Vec<wgpu::BindGroupEntry> = all
             .iter()
+            .chain(&ranges)
             .enumerate()
-            .map(|(i, buffer)| wgpu::BindGroupEntry {
+            .map(|(i, r)| wgpu::BindGroupEntry {
                 binding: i as u32,
-                resource: buffer.as_entire_binding(),
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: r.buffer,
+                    offset: r.offset,
+                    size: wgpu::BufferSize::new(r.size),
+                }),
             })
             .collect();
         let group = self.gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -167,6 +249,39 @@ impl WgpuBackend {
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, &group, &[]);
         pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// Encodes `pipeline` over every slice, one thread per state (`per_state`
+    /// threads per state for the five-per-state `mix`).
+    fn each_slice(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::ComputePipeline,
+        p: Params,
+        s: &Scratch,
+        out: (&wgpu::Buffer, u64),
+        per_state: u32,
+    ) {
+        for slice in &self.slices {
+            let (start, len) = (slice.start, slice.len);
+            let ranges = [
+                Range::rows(&self.valid, start, len, 1),
+                Range::rows(&s.u, slice.u_base, slice.u_len, 1),
+                Range::rows(&s.values, start, len, 1),
+                match &s.psi {
+                    Some(psi) => Range::rows(psi, start, len, 5),
+                    None => Range::whole(&self.no_mixture),
+                },
+                Range::whole(&s.residual),
+                Range::rows(out.0, start, len, out.1),
+            ];
+            let p = Params {
+                count: len,
+                u_base: slice.u_base,
+                ..p
+            };
+            self.dispatch(encoder, pipeline, p, ranges, len * per_state);
+        }
     }
 
     fn submit(&self, encoder: wgpu::CommandEncoder) {
@@ -184,60 +299,96 @@ impl WgpuBackend {
         self.gpu.storage("rewards", bytemuck::cast_slice(&r))
     }
 
-    /// `ψ̄` at every valid state, mixed on the device in the request's order.
-    fn mixture(&self, opponent: &Opponent, scratch: &Scratch) -> Result<(), SolveError> {
-        let Opponent::Mixture(parts) = opponent else {
-            return Ok(());
-        };
-        let n = self.model.valid().len() as u32;
+    /// Rows `positions` of a `width`-per-state buffer, read back.
+    fn rows(&self, buffer: &wgpu::Buffer, positions: &[usize], width: usize) -> Result<Vec<f32>, SolveError> {
+        let staging = self.buffer("rows", positions.len() * width);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        for (w, id) in parts {
-            let b = scratch.bindings(&self.valid, &self.table(*id)?.policy);
-            let p = Params {
-                weight: *w,
-                ..scratch.params(n)
-            };
-            self.dispatch(&mut encoder, &self.kernels.mix, p, &b, n * 5);
+        let bytes = width as u64 * 4;
+        for (k, &pos) in positions.iter().enumerate() {
+            encoder.copy_buffer_to_buffer(buffer, pos as u64 * bytes, &staging, k as u64 * bytes, bytes);
         }
         self.submit(encoder);
+        let read = self.gpu.read(&staging).map_err(gpu_error)?;
+        let floats: &[f32] = bytemuck::cast_slice(&read);
+        Ok(floats[..positions.len() * width].to_vec())
+    }
+
+    /// Device bytes a solve of `request` allocates: its scratch and its table.
+    fn bytes_needed(&self, request: &SolveRequest) -> u64 {
+        let n = self.model.valid().len() as u64;
+        let dense = u64::from(self.model.layout().num_states());
+        let psi = if request.opponent == Opponent::Uniform {
+            0
+        } else {
+            5 * n
+        };
+        // U, values, rewards, policy, and the mixture.
+        4 * (dense + n + n + 5 * n + psi)
+    }
+
+    /// Refuses a request that would take the backend past its memory limit.
+    fn check_memory(&self, request: &SolveRequest) -> Result<(), SolveError> {
+        let Some(limit) = self.memory_limit else {
+            return Ok(());
+        };
+        let (need, held) = (self.bytes_needed(request), self.memory_in_use());
+        if held + need > limit {
+            return Err(SolveError::OutOfMemory(format!(
+                "a solve needs {} MiB of device memory; {} MiB are held by {} tables, of a {} MiB limit",
+                mib(need),
+                mib(held),
+                self.tables.len(),
+                mib(limit)
+            )));
+        }
         Ok(())
     }
 
-    /// Rows `positions` of a five-per-state buffer, read back.
-    fn rows(&self, buffer: &wgpu::Buffer, positions: &[usize]) -> Result<Vec<[f32; 5]>, SolveError> {
-        let staging = self.buffer("rows", positions.len() * 5);
-        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        for (k, &pos) in positions.iter().enumerate() {
-            encoder.copy_buffer_to_buffer(buffer, pos as u64 * 20, &staging, k as u64 * 20, 20);
+    /// The buffers of one solve, allocated where the adapter's own
+    /// out-of-memory error comes back as an error instead of a panic.
+    fn scratch<'r>(&self, request: &'r SolveRequest) -> Result<Scratch<'r>, SolveError> {
+        self.check_memory(request)?;
+        let n = self.model.valid().len();
+        let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let scratch = Scratch {
+            request,
+            u: self.buffer("u", self.model.layout().num_states() as usize),
+            values: self.buffer("values", n),
+            psi: (request.opponent != Opponent::Uniform).then(|| self.buffer("psi", n * 5)),
+            residual: self.buffer("residual", SWEEPS_PER_SUBMISSION as usize),
+            rewards: self.rewards(&request.reward),
+            policy: self.buffer("policy", n * 5),
+        };
+        match pollster::block_on(scope.pop()) {
+            None => Ok(scratch),
+            Some(e) => Err(SolveError::OutOfMemory(format!(
+                "the adapter cannot allocate the {} MiB a solve needs ({} MiB held by {} tables): {}",
+                mib(self.bytes_needed(request)),
+                mib(self.memory_in_use()),
+                self.tables.len(),
+                e.to_string().replace('\n', " ")
+            ))),
         }
-        self.submit(encoder);
-        let bytes = self.gpu.read(&staging).map_err(gpu_error)?;
-        let floats: &[f32] = bytemuck::cast_slice(&bytes);
-        Ok(floats
-            .chunks(5)
-            .take(positions.len())
-            .map(|r| r.try_into().expect("five"))
-            .collect())
     }
 
     fn solve_one(&mut self, request: &SolveRequest) -> Result<(GpuTable, SolveStats), SolveError> {
         let n = self.model.valid().len();
-        let dense = self.model.layout().num_states() as usize;
-        let values = self.buffer("values", n);
+        let s = self.scratch(request)?;
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
         if let Some(id) = request.warm_start {
-            let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-            encoder.copy_buffer_to_buffer(&self.table(id)?.values, 0, &values, 0, n as u64 * 4);
-            self.submit(encoder);
+            encoder.copy_buffer_to_buffer(&self.table(id)?.values, 0, &s.values, 0, n as u64 * 4);
         }
-        let scratch = Scratch {
-            request,
-            u: self.buffer("u", dense),
-            values,
-            psi: self.buffer("psi", n * 5),
-            residual: self.buffer("residual", SWEEPS_PER_SUBMISSION as usize),
-            rewards: self.rewards(&request.reward),
-        };
-        self.mixture(&request.opponent, &scratch)?;
+        // ψ̄, mixed on the device in the request's order.
+        if let Opponent::Mixture(parts) = &request.opponent {
+            for (w, id) in parts {
+                let p = Params {
+                    weight: *w,
+                    ..s.params()
+                };
+                self.each_slice(&mut encoder, &self.kernels.mix, p, &s, (&self.table(*id)?.policy, 5), 5);
+            }
+        }
+        self.submit(encoder);
         let mut stats = SolveStats {
             sweeps: 0,
             residual: f32::INFINITY,
@@ -245,19 +396,15 @@ impl WgpuBackend {
         let zeros = vec![0u8; SWEEPS_PER_SUBMISSION as usize * 4];
         while stats.sweeps < request.max_sweeps {
             let batch = SWEEPS_PER_SUBMISSION.min(request.max_sweeps - stats.sweeps);
-            self.gpu.queue.write_buffer(&scratch.residual, 0, &zeros);
+            self.gpu.queue.write_buffer(&s.residual, 0, &zeros);
             let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-            let b = scratch.bindings(&self.valid, &scratch.rewards);
             for slot in 0..batch {
-                let p = Params {
-                    slot,
-                    ..scratch.params(n as u32)
-                };
-                self.dispatch(&mut encoder, &self.kernels.fill_u, p, &b, n as u32);
-                self.dispatch(&mut encoder, &self.kernels.sweep, p, &b, n as u32);
+                let p = Params { slot, ..s.params() };
+                self.each_slice(&mut encoder, &self.kernels.fill_u, p, &s, (&s.rewards, 1), 1);
+                self.each_slice(&mut encoder, &self.kernels.sweep, p, &s, (&s.rewards, 1), 1);
             }
             self.submit(encoder);
-            let bytes = self.gpu.read(&scratch.residual).map_err(gpu_error)?;
+            let bytes = self.gpu.read(&s.residual).map_err(gpu_error)?;
             let residuals: &[f32] = bytemuck::cast_slice(&bytes);
             let ran = residuals[..batch as usize].iter().position(|&r| r < request.tol);
             let done = ran.map_or(batch, |k| k as u32 + 1);
@@ -269,65 +416,99 @@ impl WgpuBackend {
             }
         }
         // The policy of the final values.
-        let policy = self.buffer("policy", n * 5);
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        self.dispatch(
-            &mut encoder,
-            &self.kernels.fill_u,
-            scratch.params(n as u32),
-            &scratch.bindings(&self.valid, &scratch.rewards),
-            n as u32,
-        );
-        self.dispatch(
-            &mut encoder,
-            &self.kernels.policy,
-            scratch.params(n as u32),
-            &scratch.bindings(&self.valid, &policy),
-            n as u32,
-        );
+        self.each_slice(&mut encoder, &self.kernels.fill_u, s.params(), &s, (&s.rewards, 1), 1);
+        self.each_slice(&mut encoder, &self.kernels.policy, s.params(), &s, (&s.policy, 5), 1);
         self.submit(encoder);
         self.backups += n as u64;
         Ok((
             GpuTable {
-                values: scratch.values,
-                policy,
+                values: s.values,
+                policy: s.policy,
             },
             stats,
         ))
     }
 }
 
-/// One solve's device buffers while it runs.
+/// Cuts the valid positions into [`Slice`]s whose bindings fit `binding`
+/// bytes, with offsets on `align`. A state's successors lie within `reach`
+/// dense indices of it (each entity moves at most one cell), so a slice's U
+/// window is its own span of states widened by `reach` on both sides.
+fn slices(model: &Model, neighbours: &[i32], binding: u64, align: u64) -> Result<Vec<Slice>, String> {
+    let c = model.layout().cells() as u64;
+    let dense = u64::from(model.layout().num_states());
+    let step = (0..neighbours.len())
+        .filter(|&i| neighbours[i] >= 0)
+        .map(|i| (i64::from(neighbours[i]) - (i / 5) as i64).unsigned_abs())
+        .max()
+        .unwrap_or(0);
+    let reach = step * (c * c * c + c * c + c + 1);
+    let align_rows = (align / 4).max(1);
+    // Positions per slice come in multiples of this, so every offset is aligned.
+    let granule = align_rows.max(64);
+    let window = binding / 4;
+    let Some(span) = window.checked_sub(2 * reach + align_rows + 1) else {
+        return Err(format!(
+            "U's window of ±{reach} states needs {} KiB bindings; this adapter binds at most {} KiB",
+            ((2 * reach + align_rows + 1) * 4).div_ceil(1 << 10),
+            binding >> 10
+        ));
+    };
+    let per_slice = (binding / 20).min(u64::from(u32::MAX));
+    let valid = model.valid();
+    let mut out = Vec::new();
+    let mut start = 0usize;
+    while start < valid.len() {
+        let first = u64::from(valid[start]);
+        let fits = valid[start..].partition_point(|&s| u64::from(s) - first <= span) as u64;
+        let mut len = fits.min(per_slice);
+        if start as u64 + len < valid.len() as u64 {
+            len -= len % granule;
+        }
+        if len == 0 {
+            return Err(format!(
+                "this adapter's {} KiB bindings cannot hold a slice of the world's tables",
+                binding >> 10
+            ));
+        }
+        let last = u64::from(valid[start + len as usize - 1]);
+        let u_base = first.saturating_sub(reach) / align_rows * align_rows;
+        let u_end = (last + reach + 1).min(dense);
+        out.push(Slice {
+            start: start as u32,
+            len: len as u32,
+            u_base: u_base as u32,
+            u_len: (u_end - u_base) as u32,
+        });
+        start += len as usize;
+    }
+    Ok(out)
+}
+
+/// One solve's device buffers while it runs; `values` and `policy` become its table.
 struct Scratch<'a> {
     request: &'a SolveRequest,
     u: wgpu::Buffer,
     values: wgpu::Buffer,
-    psi: wgpu::Buffer,
+    /// The mixture `ψ̄`, five per state (none for a uniform opponent).
+    psi: Option<wgpu::Buffer>,
     residual: wgpu::Buffer,
     rewards: wgpu::Buffer,
+    policy: wgpu::Buffer,
 }
 
 impl Scratch<'_> {
-    fn params(&self, count: u32) -> Params {
+    fn params(&self) -> Params {
         Params {
-            count,
+            count: 0,
             robot: u32::from(self.request.robot),
             move_cost: self.request.move_cost,
-            uniform: self.request.opponent == Opponent::Uniform,
+            uniform: self.psi.is_none(),
             slot: 0,
             tol: self.request.tol,
             weight: 0.0,
-        }
-    }
-
-    fn bindings<'b>(&'b self, valid: &'b wgpu::Buffer, out: &'b wgpu::Buffer) -> Bindings<'b> {
-        Bindings {
-            valid,
-            u: &self.u,
-            values: &self.values,
-            psi: &self.psi,
-            residual: &self.residual,
-            out,
+            u_base: 0,
         }
     }
 }
@@ -385,7 +566,6 @@ impl Kernels {
             sweep: pipeline("sweep"),
             mix: pipeline("mix"),
             policy: pipeline("policy"),
-            query: pipeline("query"),
             layout,
         }
     }
@@ -401,19 +581,27 @@ impl Backend for WgpuBackend {
     }
 
     fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
-        let mut stats = Vec::with_capacity(jobs.len());
-        for (id, request) in jobs {
+        for (_, request) in jobs {
             crate::cpu::check_request(request, self.model(), |t| self.tables.contains_key(&t))?;
+        }
+        let mut stats = Vec::with_capacity(jobs.len());
+        for (k, (id, request)) in jobs.iter().enumerate() {
             let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let solved = self.solve_one(request);
-            if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(SolveError::Unavailable(
-                    format!("GPU validation failed: {e}").replace('\n', " "),
-                ));
+            let failed = match (pollster::block_on(scope.pop()), solved) {
+                (Some(e), _) => SolveError::Unavailable(format!("GPU validation failed: {e}").replace('\n', " ")),
+                (None, Err(e)) => e,
+                (None, Ok((table, s))) => {
+                    self.tables.insert(*id, table);
+                    stats.push(s);
+                    continue;
+                }
+            };
+            // A batch fails whole: drop the tables it made.
+            for (done, _) in &jobs[..k] {
+                self.tables.remove(done);
             }
-            let (table, s) = solved?;
-            self.tables.insert(*id, table);
-            stats.push(s);
+            return Err(failed);
         }
         Ok(stats)
     }
@@ -430,48 +618,35 @@ impl Backend for WgpuBackend {
             return Ok((Vec::new(), Vec::new()));
         }
         // ψ̄ at the query states, mixed on the host in the request's order.
-        let mut psi = vec![[0.0f32; 5]; positions.len()];
-        if let Opponent::Mixture(parts) = &request.opponent {
-            for (w, t) in parts {
-                for (acc, row) in psi.iter_mut().zip(self.rows(&self.table(*t)?.policy, &positions)?) {
-                    for (o, p) in acc.iter_mut().zip(row) {
-                        *o += w * p;
-                    }
-                }
+        let psi: Vec<[f32; 5]> = match &request.opponent {
+            Opponent::Uniform => vec![UNIFORM; positions.len()],
+            Opponent::Mixture(parts) => {
+                let rows = parts
+                    .iter()
+                    .map(|(w, t)| Ok((*w, self.rows(&self.table(*t)?.policy, &positions, 5)?)))
+                    .collect::<Result<Vec<_>, SolveError>>()?;
+                (0..positions.len())
+                    .map(|k| mix(rows.iter().map(|(w, r)| (*w, &r[k * 5..k * 5 + 5]))))
+                    .collect()
             }
-        }
-        let n = self.model.valid().len() as u32;
-        let scratch = Scratch {
-            request,
-            u: self.buffer("u", self.model.layout().num_states() as usize),
-            values: self.buffer("unused", 1),
-            psi: self.gpu.storage("psi", bytemuck::cast_slice(psi.as_flattened())),
-            residual: self.buffer("residual", 1),
-            rewards: self.rewards(&request.reward),
         };
-        let out = self.buffer("q", positions.len() * 5);
-        let listed = self.gpu.storage("states", bytemuck::cast_slice(states));
-        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        let fill = Bindings {
-            values: &table.values,
-            ..scratch.bindings(&self.valid, &scratch.rewards)
-        };
-        self.dispatch(&mut encoder, &self.kernels.fill_u, scratch.params(n), &fill, n);
-        let k = positions.len() as u32;
-        self.dispatch(
-            &mut encoder,
-            &self.kernels.query,
-            scratch.params(k),
-            &scratch.bindings(&listed, &out),
-            k,
-        );
-        self.submit(encoder);
-        let bytes = self.gpu.read(&out).map_err(gpu_error)?;
-        let q = bytemuck::cast_slice::<u8, f32>(&bytes)
-            .chunks(5)
-            .map(|r| r.try_into().expect("five"))
+        // The values at every successor of the query states, read back, and
+        // Q from them on the host.
+        let mut successors: Vec<u32> = states
+            .iter()
+            .flat_map(|&s| self.model.successors(s).into_iter().flatten())
             .collect();
-        Ok((q, self.rows(&table.policy, &positions)?))
+        successors.sort_unstable();
+        successors.dedup();
+        let values = self.rows(&table.values, &self.model.positions(&successors)?, 1)?;
+        let value = |s: u32| values[successors.binary_search(&s).expect("a successor read back")];
+        let q = states
+            .iter()
+            .zip(&psi)
+            .map(|(&s, psi)| self.model.q_at(s, request, psi, value))
+            .collect();
+        let policy = self.rows(&table.policy, &positions, 5)?;
+        Ok((q, policy.chunks(5).map(|r| r.try_into().expect("five")).collect()))
     }
 
     fn read_table(&self, id: TableId) -> Result<(Vec<f32>, Vec<f32>), SolveError> {
@@ -498,5 +673,39 @@ impl Backend for WgpuBackend {
 
     fn model(&self) -> &Model {
         &self.model
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slices_cover_every_state_once_with_every_successor_in_their_window() {
+        let layout = Layout::builtin("tiny").unwrap();
+        let model = Model::new(&layout);
+        let binding = 192 << 10;
+        let cut = slices(&model, &neighbour_table(&layout), binding, 256).unwrap();
+        assert!(cut.len() > 4, "{cut:?}");
+        let mut next = 0;
+        for slice in &cut {
+            assert_eq!(slice.start, next);
+            assert!(slice.len <= (binding / 20) as u32 && u64::from(slice.u_len) * 4 <= binding);
+            assert_eq!((slice.start % 64, slice.u_base % 64), (0, 0), "aligned offsets");
+            let window = slice.u_base..slice.u_base + slice.u_len;
+            for &s in &model.valid()[slice.start as usize..(slice.start + slice.len) as usize] {
+                for s2 in model.successors(s).into_iter().flatten() {
+                    assert!(window.contains(&s2), "{s2} outside {window:?}");
+                }
+            }
+            next += slice.len;
+        }
+        assert_eq!(next as usize, model.valid().len());
+        // A binding too small for U's window is refused with the sizes.
+        let refused = slices(&model, &neighbour_table(&layout), 64 << 10, 256).unwrap_err();
+        assert!(
+            refused.contains("U's window of ±17476 states needs 137 KiB"),
+            "{refused}"
+        );
     }
 }

@@ -5,7 +5,7 @@
 
 mod backend;
 
-pub use backend::WgpuBackend;
+pub use backend::{DeviceBudget, WgpuBackend};
 use wgpu::util::DeviceExt;
 use world::{Action, Cell, Layout};
 

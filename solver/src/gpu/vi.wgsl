@@ -3,6 +3,10 @@
 // stopping at the first sweep whose residual is below the tolerance. A
 // submission holds several sweeps; each first checks whether the previous one
 // already converged and, if so, does nothing, so the sweep count is the CPU's.
+//
+// Tables larger than a binding are processed slice by slice: `valid`,
+// `values`, `psi` and `out` then hold one slice's positions, and `u` a window
+// of the dense states from `params.u_base` that holds all their successors.
 
 struct Params {
     cells: u32,
@@ -20,6 +24,11 @@ struct Params {
     beta: f32,
     // Always 0, but unknown to the compiler: see `keep`.
     opaque_zero: u32,
+    // The dense state `u[0]` holds: U is bound as a window (see `Slice`).
+    u_base: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -40,6 +49,10 @@ fn converged() -> bool {
     return params.slot > 0u && bitcast<f32>(atomicLoad(&residual[params.slot - 1u])) < params.tol;
 }
 
+fn u_at(s: u32) -> f32 {
+    return u[s - params.u_base];
+}
+
 fn psi_at(pos: u32, a: u32) -> f32 {
     if params.uniform == 1u {
         return 0.2;
@@ -48,38 +61,47 @@ fn psi_at(pos: u32, a: u32) -> f32 {
 }
 
 // Q(s, ·) of the planning robot, as `solver::bellman::q_values`: the same
-// f32 operations in the same order, each sum carried as hi + lo through
-// error-free transformations and rounded once.
+// f32 operations in the same order (r · Σψ formed exactly, plus the small
+// differences Σ ψ_j (m_j − r)).
 fn q_values(pos: u32) -> array<f32, 5> {
     let s = valid[pos];
+    var mass = 0.0;
+    var mass_err = 0.0;
+    for (var aj = 0u; aj < 5u; aj++) {
+        let sum = two_sum(mass, psi_at(pos, aj));
+        mass = sum.x;
+        mass_err = mass_err + sum.y;
+    }
     var q: array<f32, 5>;
     for (var ai = 0u; ai < 5u; ai++) {
-        var hi = 0.0;
-        var lo = 0.0;
+        let r = expected(s, ai, 0u).x;
+        var small = 0.0;
         for (var aj = 0u; aj < 5u; aj++) {
             let p = psi_at(pos, aj);
-            var pair: vec2<u32>;
-            if params.robot == 0u {
-                pair = successors(s, params.cells, ai, aj);
-            } else {
-                pair = successors(s, params.cells, aj, ai);
-            }
-            var m = u[pair.x];
-            var m_err = 0.0;
-            if pair.x != pair.y {
-                let sum = two_sum(u[pair.x], u[pair.y]);
-                m = 0.5 * sum.x;
-                m_err = 0.5 * sum.y;
-            }
-            let t = two_product(p, m);
-            let acc = two_sum(hi, t.x);
-            hi = acc.x;
-            lo = lo + (acc.y + (t.y + keep(p * m_err)));
+            let m = expected(s, ai, aj);
+            small = small + (keep(p * (m.x - r)) + keep(p * m.y));
         }
-        let last = two_sum(hi, -select(params.move_cost, 0.0, ai == 0u));
-        q[ai] = last.x + (lo + last.y);
+        let t = two_product(r, mass);
+        let last = two_sum(t.x, -select(params.move_cost, 0.0, ai == 0u));
+        q[ai] = last.x + (last.y + (t.y + (keep(r * mass_err) + small)));
     }
     return q;
+}
+
+// The mean U after the planning robot's `ai` and the other's `aj`, exactly,
+// as (m, m_err).
+fn expected(s: u32, ai: u32, aj: u32) -> vec2<f32> {
+    var pair: vec2<u32>;
+    if params.robot == 0u {
+        pair = successors(s, params.cells, ai, aj);
+    } else {
+        pair = successors(s, params.cells, aj, ai);
+    }
+    if pair.x == pair.y {
+        return vec2<f32>(u_at(pair.x), 0.0);
+    }
+    let sum = two_sum(u_at(pair.x), u_at(pair.y));
+    return vec2<f32>(0.5 * sum.x, 0.5 * sum.y);
 }
 
 // x, as a value the shader compiler cannot see into. WGSL lets a compiler
@@ -144,7 +166,7 @@ fn fill_u(@builtin(global_invocation_id) id: vec3<u32>) {
     if pos >= params.count || converged() {
         return;
     }
-    u[valid[pos]] = out[pos] + keep(params.gamma * values[pos]);
+    u[valid[pos] - params.u_base] = out[pos] + keep(params.gamma * values[pos]);
 }
 
 // One Jacobi sweep; the residual is max|ΔV| (non-negative floats order as their bits).
@@ -194,18 +216,5 @@ fn policy(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     for (var a = 0u; a < 5u; a++) {
         out[pos * 5u + a] = e[a] / total;
-    }
-}
-
-// Q at the positions listed in `valid` (a short list), into `out`.
-@compute @workgroup_size(64)
-fn query(@builtin(global_invocation_id) id: vec3<u32>) {
-    let k = thread(id);
-    if k >= params.count {
-        return;
-    }
-    let q = q_values(k);
-    for (var a = 0u; a < 5u; a++) {
-        out[k * 5u + a] = q[a];
     }
 }

@@ -113,6 +113,11 @@ fn decode(request: &SolveRequest, m: &SolveResultMsg) -> Result<SolveResult, Sol
     match m.status {
         SolveResultMsg::OK => {}
         SolveResultMsg::UNKNOWN_TABLE => return Err(SolveError::UnknownTable(m.table)),
+        SolveResultMsg::OUT_OF_MEMORY => {
+            return Err(SolveError::OutOfMemory(
+                "the solver refused the request (its log says how much it needed)".into(),
+            ));
+        }
         other => {
             return Err(SolveError::Invalid(format!(
                 "the solver refused the request (status {other})"
