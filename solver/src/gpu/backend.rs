@@ -577,7 +577,10 @@ impl Backend for WgpuBackend {
     }
 
     fn describe(&self) -> String {
-        format!("wgpu on {}", self.gpu.describe())
+        match self.slices.len() {
+            1 => format!("wgpu on {}", self.gpu.describe()),
+            n => format!("wgpu on {}, tables in {n} slices", self.gpu.describe()),
+        }
     }
 
     fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
