@@ -144,3 +144,28 @@ fn parse_probability(text: &str) -> Result<f64, String> {
         _ => Err(format!("`{text}` is not a threshold in [0, 1)")),
     }
 }
+
+/// What drives a robot: all three speak the same services, so the world
+/// cannot tell them apart.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AgentKind {
+    /// The nested-belief planner.
+    #[default]
+    Social,
+    /// A plan file, played tick by tick, then staying.
+    Scripted,
+    /// A person at the keyboard, in a terminal UI.
+    Human,
+}
+
+impl AgentKind {
+    /// The kind's lower-case name, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentKind::Social => "social",
+            AgentKind::Scripted => "scripted",
+            AgentKind::Human => "human",
+        }
+    }
+}

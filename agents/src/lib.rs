@@ -6,8 +6,10 @@
 pub mod args;
 pub mod belief;
 pub mod hypothesis;
+pub mod plan;
 pub mod social;
 
 pub use belief::{BeliefNode, Marginals};
 pub use hypothesis::Hypothesis;
+pub use plan::Plan;
 pub use social::{PlannerConfig, SocialRobot, SolveService, TickPlan};

@@ -4,13 +4,16 @@
 
 use std::path::{Path, PathBuf};
 
-use agents::args::{PlannerArgs, PruneArgs};
+use agents::args::{AgentKind, PlannerArgs, PruneArgs};
 use serde::{Deserialize, Serialize};
 use world::{EpisodeArgs, InputError};
 
 /// The default deadline for a robot's action, in ms: long enough for a
 /// level-2 robot's first tick on the small world on two cores.
 pub const DEFAULT_DEADLINE_MS: u64 = 600_000;
+
+/// The default deadline for a human's action, in ms: an hour.
+pub const HUMAN_DEADLINE_MS: u64 = 3_600_000;
 
 /// A whole run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -54,6 +57,13 @@ pub struct ProcessSpec {
     /// Restarts allowed with `on-failure`.
     #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
+    /// The plan file a scripted robot plays.
+    #[serde(default)]
+    pub plan: Option<PathBuf>,
+    /// How long the world waits for this robot's action, in ms [default: the
+    /// run's `deadline_ms`; an hour for a human].
+    #[serde(default)]
+    pub deadline_ms: Option<u64>,
     /// Extra arguments.
     #[serde(default)]
     pub args: Vec<String>,
@@ -73,6 +83,40 @@ pub enum Kind {
     World,
     /// `lsmdp-agent`, the social robot.
     Social,
+    /// `lsmdp-agent --kind scripted`, playing `plan`.
+    Scripted,
+    /// `lsmdp-agent --kind human`, at this terminal.
+    Human,
+}
+
+impl Kind {
+    /// The robot kind, for the three kinds of robot.
+    pub fn agent(self) -> Option<AgentKind> {
+        match self {
+            Kind::Solver | Kind::World => None,
+            Kind::Social => Some(AgentKind::Social),
+            Kind::Scripted => Some(AgentKind::Scripted),
+            Kind::Human => Some(AgentKind::Human),
+        }
+    }
+
+    /// The process kind of a robot kind.
+    pub fn of_agent(kind: AgentKind) -> Kind {
+        match kind {
+            AgentKind::Social => Kind::Social,
+            AgentKind::Scripted => Kind::Scripted,
+            AgentKind::Human => Kind::Human,
+        }
+    }
+}
+
+/// What plays one robot in a run built from flags.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobotChoice {
+    /// Its kind.
+    pub kind: AgentKind,
+    /// Its plan, when scripted.
+    pub plan: Option<PathBuf>,
 }
 
 /// A process's restart policy.
@@ -87,16 +131,36 @@ pub enum Restart {
 }
 
 impl LaunchFile {
-    /// The default run: a solver, a world, and a social robot per colour,
-    /// robots and solver restarted on failure.
-    pub fn standard(episode: EpisodeArgs, planner: PlannerArgs, pruning: PruneArgs, deadline_ms: u64) -> LaunchFile {
+    /// The standard run: a solver, a world, and a robot of the chosen kind
+    /// per colour, the solver and social or scripted robots restarted on
+    /// failure (a human who quits is not brought back).
+    pub fn standard(
+        episode: EpisodeArgs,
+        planner: PlannerArgs,
+        pruning: PruneArgs,
+        deadline_ms: u64,
+        robots: [RobotChoice; 2],
+    ) -> LaunchFile {
         let process = |name: &str, kind, robot, restart| ProcessSpec {
             name: name.into(),
             kind,
             robot,
             restart,
             max_restarts: default_max_restarts(),
+            plan: None,
+            deadline_ms: None,
             args: Vec::new(),
+        };
+        let [yellow, red] = robots.map(|choice| {
+            let restart = match choice.kind {
+                AgentKind::Human => Restart::Never,
+                _ => Restart::OnFailure,
+            };
+            (Kind::of_agent(choice.kind), choice.plan, restart)
+        });
+        let robot = |name: &str, r: u8, (kind, plan, restart): (Kind, Option<PathBuf>, Restart)| ProcessSpec {
+            plan,
+            ..process(name, kind, Some(r), restart)
         };
         LaunchFile {
             episode,
@@ -106,8 +170,8 @@ impl LaunchFile {
             processes: vec![
                 process("solver", Kind::Solver, None, Restart::OnFailure),
                 process("world", Kind::World, None, Restart::Never),
-                process("yellow", Kind::Social, Some(0), Restart::OnFailure),
-                process("red", Kind::Social, Some(1), Restart::OnFailure),
+                robot("yellow", 0, yellow),
+                robot("red", 1, red),
             ],
         }
     }
@@ -125,6 +189,9 @@ impl LaunchFile {
         };
         anchor(&mut file.episode.scenario_file);
         anchor(&mut file.episode.layout);
+        for p in &mut file.processes {
+            anchor(&mut p.plan);
+        }
         file.check().map_err(|problem| InputError {
             origin,
             line: None,
@@ -133,28 +200,55 @@ impl LaunchFile {
         Ok(file)
     }
 
+    /// How long the world waits for `robot`'s action, in ms.
+    pub fn robot_deadline_ms(&self, robot: u8) -> u64 {
+        let spec = self
+            .processes
+            .iter()
+            .find(|p| p.kind.agent().is_some() && p.robot == Some(robot));
+        match spec {
+            Some(ProcessSpec {
+                deadline_ms: Some(ms), ..
+            }) => *ms,
+            Some(p) if p.kind == Kind::Human => HUMAN_DEADLINE_MS,
+            _ => self.deadline_ms,
+        }
+    }
+
     /// Exactly one solver and one world, one robot of each colour, distinct names.
     pub fn check(&self) -> Result<(), String> {
         let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
         if count(Kind::Solver) != 1 || count(Kind::World) != 1 {
             return Err("a run needs exactly one solver and one world process".into());
         }
+        let is_robot = |p: &&ProcessSpec| p.kind.agent().is_some();
         for robot in 0..2 {
             let n = self
                 .processes
                 .iter()
-                .filter(|p| p.kind == Kind::Social && p.robot == Some(robot))
+                .filter(is_robot)
+                .filter(|p| p.robot == Some(robot))
                 .count();
             if n != 1 {
                 return Err(format!("a run needs exactly one robot {robot} process, found {n}"));
             }
         }
-        if let Some(p) = self
-            .processes
-            .iter()
-            .find(|p| p.kind == Kind::Social && p.robot.is_none_or(|r| r > 1))
-        {
-            return Err(format!("process {} is a robot and needs robot = 0 or 1", p.name));
+        for p in &self.processes {
+            if is_robot(&p) && p.robot.is_none_or(|r| r > 1) {
+                return Err(format!("process {} is a robot and needs robot = 0 or 1", p.name));
+            }
+            if (p.kind == Kind::Scripted) != p.plan.is_some() {
+                return Err(format!(
+                    "process {}: a scripted robot, and only one, has a plan",
+                    p.name
+                ));
+            }
+            if p.deadline_ms.is_some() && !is_robot(&p) {
+                return Err(format!("process {}: only robots have a deadline_ms", p.name));
+            }
+        }
+        if self.processes.iter().filter(|p| p.kind == Kind::Human).count() > 1 {
+            return Err("one terminal holds one human robot at most".into());
         }
         if let Some(p) = self.processes.iter().find(|p| {
             p.name.is_empty()

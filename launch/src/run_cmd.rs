@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use agents::args::{PlannerArgs, PruneArgs};
+use agents::args::{AgentKind, PlannerArgs, PruneArgs};
 use world::EpisodeArgs;
 
 use crate::cli::emit;
-use crate::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile};
+use crate::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile, RobotChoice};
 use crate::supervisor::{self, Ending};
 
 /// `lsmdp run` flags.
@@ -31,6 +31,18 @@ pub(crate) struct RunArgs {
     /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
     #[arg(long)]
     prefix: Option<String>,
+    /// What plays yellow.
+    #[arg(long, value_enum, default_value_t = AgentKind::Social)]
+    yellow: AgentKind,
+    /// What plays red.
+    #[arg(long, value_enum, default_value_t = AgentKind::Social)]
+    red: AgentKind,
+    /// Yellow's plan file, with --yellow scripted.
+    #[arg(long, value_name = "FILE", required_if_eq("yellow", "scripted"))]
+    yellow_plan: Option<PathBuf>,
+    /// Red's plan file, with --red scripted.
+    #[arg(long, value_name = "FILE", required_if_eq("red", "scripted"))]
+    red_plan: Option<PathBuf>,
 }
 
 /// `lsmdp launch` flags.
@@ -51,7 +63,17 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     if args.number.is_some() {
         episode.scenario = args.number;
     }
-    let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms);
+    for (name, kind, plan) in [
+        ("yellow", args.yellow, &args.yellow_plan),
+        ("red", args.red, &args.red_plan),
+    ] {
+        if plan.is_some() && kind != AgentKind::Scripted {
+            anyhow::bail!("--{name}-plan is for --{name} scripted, not {}", kind.name());
+        }
+    }
+    let robots =
+        [(args.yellow, args.yellow_plan), (args.red, args.red_plan)].map(|(kind, plan)| RobotChoice { kind, plan });
+    let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots);
     finish(supervisor::run(&file, &args.out, args.prefix.as_deref())?, &args.out)
 }
 

@@ -53,6 +53,10 @@ struct Ears {
 pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Result<Ending> {
     file.check().map_err(|e| anyhow!("launch file: {e}"))?;
     let episode = file.episode.resolve().map_err(|e| anyhow!("{e}"))?;
+    // A bad plan file is bad input: refused before anything starts.
+    for plan in file.processes.iter().filter_map(|p| p.plan.as_deref()) {
+        agents::Plan::load(plan, &episode.layout)?;
+    }
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the run folder", out.display()))?;
     let prefix = prefix.map_or_else(
         || format!("lsmdp_{}_{}", std::process::id(), unique_suffix()),
@@ -83,7 +87,8 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         .collect();
     // Solver, then world, then robots: each listens before the next speaks.
     managed.sort_by_key(|m| m.spec.kind as u8);
-    emit(&format!(
+    let mut console = Console::for_run(file, out)?;
+    console.say(&format!(
         "lsmdp run: {} on {}, levels {},{}, {} ticks; logs and record in {}\n",
         episode.scenario.name,
         episode.layout_origin,
@@ -92,7 +97,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         episode.ticks,
         out.display()
     ))?;
-    let result = supervise(&bus, &ears, &commands, &mut managed, &bin_dir, out)
+    let result = supervise(&mut console, &bus, &ears, &commands, &mut managed, &bin_dir, out)
         .map_err(|e| anyhow::Error::new(crate::cli::Failed(format!("{e:#}"))));
     let _ = send(
         &commands,
@@ -109,7 +114,33 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
     result
 }
 
+/// Where the launcher's own lines go: the terminal, or, while a human
+/// robot's screen holds the terminal, `DIR/progress.log`.
+struct Console {
+    file: Option<File>,
+}
+
+impl Console {
+    fn for_run(file: &LaunchFile, out: &Path) -> anyhow::Result<Console> {
+        if !file.processes.iter().any(|p| p.kind == Kind::Human) {
+            return Ok(Console { file: None });
+        }
+        let path = out.join("progress.log");
+        let log = File::create(&path).with_context(|| format!("{}: cannot create", path.display()))?;
+        Ok(Console { file: Some(log) })
+    }
+
+    fn say(&mut self, text: &str) -> std::io::Result<()> {
+        use std::io::Write;
+        match &mut self.file {
+            Some(f) => f.write_all(text.as_bytes()),
+            None => emit(text),
+        }
+    }
+}
+
 fn supervise(
+    console: &mut Console,
     bus: &Bus,
     ears: &Ears,
     commands: &bus_schemas::Pub<BusCommand>,
@@ -129,10 +160,10 @@ fn supervise(
     let mut progress = Progress::default();
     loop {
         if !bus.wait(Duration::from_millis(10)) {
-            emit("lsmdp run: interrupted; stopping every process\n")?;
+            console.say("lsmdp run: interrupted; stopping every process\n")?;
             return Ok(Ending::Interrupted);
         }
-        progress.take_in(ears)?;
+        progress.take_in(ears, console)?;
         for m in managed.iter_mut() {
             let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() else {
                 continue;
@@ -141,22 +172,22 @@ fn supervise(
             if status.success() {
                 // Robots and the solver end by themselves when the episode does.
                 if m.spec.kind == Kind::World {
-                    progress.take_in(ears)?;
-                    progress.flush()?;
+                    progress.take_in(ears, console)?;
+                    progress.flush(console)?;
                     return Ok(Ending::Completed);
                 }
                 continue;
             }
-            emit(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
+            console.say(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
             bus.cleanup_dead_nodes();
             if m.spec.restart == Restart::OnFailure && m.restarts < m.spec.max_restarts {
                 m.restarts += 1;
-                emit(&format!(
+                console.say(&format!(
                     "lsmdp run: restarting {} ({} of {})\n",
                     m.spec.name, m.restarts, m.spec.max_restarts
                 ))?;
                 spawn(m, bin_dir, out)?;
-            } else if m.spec.kind != Kind::Social {
+            } else if m.spec.kind.agent().is_none() {
                 bail!(
                     "{} {}; see {}",
                     m.spec.name,
@@ -179,14 +210,14 @@ struct Progress {
 }
 
 impl Progress {
-    fn take_in(&mut self, ears: &Ears) -> anyhow::Result<()> {
+    fn take_in(&mut self, ears: &Ears, console: &mut Console) -> anyhow::Result<()> {
         for (r, sub) in ears.telemetry.iter().enumerate() {
             while let Some(t) = sub.receive()? {
                 self.beliefs.entry(t.tick).or_default()[r] = Some(*t);
             }
         }
         while let Some(s) = ears.states.receive()? {
-            self.flush()?;
+            self.flush(console)?;
             self.waiting = (s.tick > 0).then_some(*s);
         }
         let closed = |w: &WorldState| {
@@ -195,13 +226,13 @@ impl Progress {
                 .is_some_and(|b| b.iter().all(Option::is_some))
         };
         if self.waiting.as_ref().is_some_and(closed) {
-            self.flush()?;
+            self.flush(console)?;
         }
         Ok(())
     }
 
     /// Shows the waiting tick, with whatever beliefs arrived for it.
-    fn flush(&mut self) -> anyhow::Result<()> {
+    fn flush(&mut self, console: &mut Console) -> anyhow::Result<()> {
         let Some(s) = self.waiting.take() else { return Ok(()) };
         let mut line = format!("tick {:>3}", s.tick - 1);
         for (name, (&a, &d)) in ROBOT_NAMES.iter().zip(s.last_actions.iter().zip(&s.defaulted)) {
@@ -225,7 +256,7 @@ impl Progress {
             }
         }
         line.push('\n');
-        Ok(emit(&line)?)
+        Ok(console.say(&line)?)
     }
 }
 
@@ -252,13 +283,18 @@ fn arguments(
                 "--out".into(),
                 out.join("record.jsonl").display().to_string(),
                 "--deadline-ms".into(),
-                file.deadline_ms.to_string(),
+                format!("{},{}", file.robot_deadline_ms(0), file.robot_deadline_ms(1)),
                 "--parameters".into(),
                 serde_json_string(parameters),
             ]);
         }
-        Kind::Social => {
+        Kind::Social | Kind::Scripted | Kind::Human => {
+            let kind = spec.kind.agent().expect("a robot").name();
             args.extend(["--robot".into(), spec.robot.unwrap_or(0).to_string()]);
+            args.extend(["--kind".into(), kind.into()]);
+            if let Some(plan) = &spec.plan {
+                args.extend(["--plan".into(), plan.display().to_string()]);
+            }
             args.extend(file.episode.to_args());
             args.extend(file.planner.to_args());
             args.extend(file.pruning.to_args());
@@ -276,7 +312,7 @@ fn binary(kind: Kind) -> &'static str {
     match kind {
         Kind::Solver => "lsmdp-solver",
         Kind::World => "lsmdp-world",
-        Kind::Social => "lsmdp-agent",
+        Kind::Social | Kind::Scripted | Kind::Human => "lsmdp-agent",
     }
 }
 
@@ -298,11 +334,15 @@ fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
         .append(true)
         .open(&log_file)
         .with_context(|| format!("{}: cannot open the log", log_file.display()))?;
-    let child = Command::new(&exe)
-        .args(&m.args)
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
+    let mut command = Command::new(&exe);
+    command.args(&m.args).stderr(log.try_clone()?);
+    if m.spec.kind == Kind::Human {
+        // The human's screen is this terminal.
+        command.stdin(Stdio::inherit()).stdout(Stdio::inherit());
+    } else {
+        command.stdin(Stdio::null()).stdout(log);
+    }
+    let child = command
         .spawn()
         .with_context(|| format!("cannot start {}", exe.display()))?;
     m.child = Some(child);
@@ -314,7 +354,7 @@ fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Re
     let role = match m.spec.kind {
         Kind::Solver => Role::Solver,
         Kind::World => Role::World,
-        Kind::Social => Role::Agent,
+        Kind::Social | Kind::Scripted | Kind::Human => Role::Agent,
     };
     let robot = u32::from(m.spec.robot.unwrap_or(0));
     let started = Instant::now();

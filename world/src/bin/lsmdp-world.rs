@@ -24,9 +24,10 @@ struct Args {
     /// Where to write the record.
     #[arg(long, value_name = "FILE")]
     out: std::path::PathBuf,
-    /// How long the world waits for each robot's action, in ms.
-    #[arg(long, default_value_t = 600_000)]
-    deadline_ms: u64,
+    /// How long the world waits for each robot's action, in ms: one value for
+    /// both, or YELLOW,RED.
+    #[arg(long, default_value = "600000", value_parser = parse_deadlines)]
+    deadline_ms: Deadlines,
     /// The planner parameters to record in the header, as JSON.
     #[arg(long, value_parser = parse_parameters)]
     parameters: Parameters,
@@ -82,7 +83,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     if !args.no_wait && !wait_for_start(&bus, &inputs)? {
         return Ok(false);
     }
-    let deadline = Duration::from_millis(args.deadline_ms);
+    let deadline = args.deadline_ms.0.map(Duration::from_millis);
     let mut world = Episode::new(&layout, episode.seed);
     let mut played: Option<Played> = None;
     for tick in 0..=episode.ticks {
@@ -166,7 +167,7 @@ fn collect(
     tick: u32,
     done: bool,
     want_beliefs: bool,
-    deadline: Duration,
+    deadline: [Duration; 2],
 ) -> Result<Option<([Option<Action>; 2], [Option<Telemetry>; 2])>, Box<dyn std::error::Error>> {
     let started = Instant::now();
     let mut actions = [None; 2];
@@ -185,9 +186,12 @@ fn collect(
                 }
             }
         }
-        let have_actions = done || actions.iter().all(Option::is_some);
-        let have_beliefs = !want_beliefs || beliefs.iter().all(Option::is_some);
-        if (have_actions && have_beliefs) || started.elapsed() >= deadline {
+        // Still waiting on a robot that has not answered in full, within its deadline.
+        let waiting = (0..2).any(|r| {
+            let answered = (done || actions[r].is_some()) && (!want_beliefs || beliefs[r].is_some());
+            !answered && started.elapsed() < deadline[r]
+        });
+        if !waiting {
             return Ok(Some((actions, beliefs)));
         }
         while let Some(c) = inputs.commands.receive()? {
@@ -223,6 +227,19 @@ fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) 
         return Err(format!("a second action for tick {tick}"));
     }
     Ok(action)
+}
+
+/// Each robot's deadline in ms.
+#[derive(Clone, Copy, Debug)]
+struct Deadlines([u64; 2]);
+
+fn parse_deadlines(text: &str) -> Result<Deadlines, String> {
+    let values: Result<Vec<u64>, _> = text.split(',').map(|v| v.trim().parse::<u64>()).collect();
+    match values.as_deref() {
+        Ok(&[both]) => Ok(Deadlines([both; 2])),
+        Ok(&[yellow, red]) => Ok(Deadlines([yellow, red])),
+        _ => Err(format!("expected MS or YELLOW_MS,RED_MS, got `{text}`")),
+    }
 }
 
 fn belief(t: Telemetry) -> Option<Belief> {

@@ -1,24 +1,28 @@
-//! `lsmdp-agent`: one robot as its own process. It follows the world's state,
-//! keeps its nested belief model, asks the shared solver for every solve,
-//! publishes its action, and publishes its beliefs every tick.
+//! `lsmdp-agent`: one robot as its own process. It follows the world's state
+//! and publishes an action and its telemetry every tick. What decides the
+//! action is its kind: the social planner (`social.rs`), a plan file
+//! (`scripted.rs`), or a person at the keyboard (`human.rs`). The world
+//! cannot tell them apart.
 //!
 //! A restarted robot receives the world's history on joining, replays it
-//! (planning at every past state, observing every past joint action — the
-//! solver's cache answers the repeated requests) and rejoins at the current tick.
+//! (the social robot plans at every past state and observes every past joint
+//! action — the solver's cache answers the repeated requests) and rejoins at
+//! the current tick.
 
+mod human;
+mod scripted;
+mod social;
 mod solver_client;
 
+use std::error::Error;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use agents::args::{PlannerArgs, PruneArgs};
-use agents::{SocialRobot, SolveService, TickPlan};
-use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Telemetry, WorldState, send};
+use agents::args::{AgentKind, PlannerArgs, PruneArgs};
+use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, send};
 use clap::Parser;
-use solver::SolveError;
-use world::{Action, EpisodeArgs, Layout};
-
-use crate::solver_client::BusSolver;
+use world::{Action, EpisodeArgs, Layout, State};
 
 /// One robot of a run.
 #[derive(Parser)]
@@ -30,6 +34,12 @@ struct Args {
     /// Which robot: 0 (yellow) or 1 (red).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
     robot: u8,
+    /// What drives the robot.
+    #[arg(long, value_enum, default_value_t = AgentKind::Social)]
+    kind: AgentKind,
+    /// The plan file a scripted robot plays.
+    #[arg(long, value_name = "FILE", required_if_eq("kind", "scripted"))]
+    plan: Option<PathBuf>,
     #[command(flatten)]
     episode: EpisodeArgs,
     #[command(flatten)]
@@ -55,13 +65,60 @@ fn main() -> ExitCode {
     }
 }
 
+/// What decides one robot's actions.
+trait Driver {
+    /// Takes in one world state (the history first, then each new tick) and,
+    /// for the latest state of an unfinished episode, acts. True when the
+    /// episode is over.
+    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>>;
+
+    /// Runs while no state is waiting; true to leave.
+    fn idle(&mut self, _ports: &Ports) -> Result<bool, Box<dyn Error>> {
+        Ok(false)
+    }
+}
+
 /// The ports a robot speaks on.
 struct Ports {
+    me: usize,
     actions: Pub<ActionMsg>,
     telemetry: Pub<Telemetry>,
 }
 
-fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+impl Ports {
+    /// Plays `action` at `tick`.
+    fn act(&self, tick: u32, action: Action) -> Result<(), Box<dyn Error>> {
+        let msg = ActionMsg {
+            schema: SCHEMA_VERSION,
+            robot: self.me as u32,
+            tick,
+            action: action as u32,
+        };
+        Ok(send(&self.actions, msg, "action")?)
+    }
+
+    /// Tells the world (and any viewer) that a robot of `kind`, which holds no
+    /// beliefs, has taken in the joint action of `tick`.
+    fn no_beliefs(&self, tick: u32, kind: u32) -> Result<(), Box<dyn Error>> {
+        let msg = Telemetry {
+            schema: SCHEMA_VERSION,
+            robot: self.me as u32,
+            tick,
+            kind,
+            level: 0,
+            has_belief: 0,
+            held: 0,
+            solves_asked: 0,
+            solves_cached: 0,
+            reserved: 0,
+            goals: [0.0; 3],
+            interactions: [[0.0; 6]; 3],
+        };
+        Ok(send(&self.telemetry, msg, "telemetry")?)
+    }
+}
+
+fn run(args: &Args) -> Result<(), Box<dyn Error>> {
     let me = usize::from(args.robot);
     let episode = args.episode.resolve().map_err(|e| e.to_string())?;
     let layout = episode.layout.clone();
@@ -69,20 +126,38 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let states = bus.world_state_subscriber()?;
     let commands = bus.command_subscriber()?;
     let ports = Ports {
+        me,
         actions: bus.action_publisher(me)?,
         telemetry: bus.telemetry_publisher(me)?,
     };
-    let mut solver = BusSolver::new(&bus, Duration::from_millis(args.solve_timeout_ms))?;
+    let mut driver: Box<dyn Driver + '_> = match args.kind {
+        AgentKind::Social => Box::new(social::Social::new(
+            &bus,
+            &episode,
+            me,
+            args.planner.config(Some(&args.prune)),
+            Duration::from_millis(args.solve_timeout_ms),
+        )?),
+        AgentKind::Scripted => {
+            let path = args.plan.as_deref().expect("clap requires --plan");
+            Box::new(scripted::Scripted::new(&layout, me, path)?)
+        }
+        AgentKind::Human => Box::new(human::Human::new(&bus, &layout, me)?),
+    };
     let _hello = bus.say_hello(Role::Agent, me)?;
-    let spec = episode.scenario.robots[me].clone();
-    eprintln!(
-        "lsmdp-agent {me}: social robot, level {}, goals {:?}",
-        spec.level, spec.goals
-    );
-    let mut robot = SocialRobot::new(me, spec, args.planner.config(Some(&args.prune)));
-    // The tick last planned, and that plan's solve counts.
-    let mut planned: Option<(u32, TickPlan)> = None;
+    follow(&bus, &commands, &states, &ports, driver.as_mut())?;
+    Ok(())
+}
 
+/// Feeds the driver every world state until the episode ends, the launcher
+/// says stop, or a signal comes.
+fn follow(
+    bus: &Bus,
+    commands: &Sub<Command>,
+    states: &Sub<WorldState>,
+    ports: &Ports,
+    driver: &mut dyn Driver,
+) -> Result<(), Box<dyn Error>> {
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = commands.receive()? {
             if c.command == Command::STOP {
@@ -91,99 +166,38 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
         let mut pending = Vec::new();
         while let Some(sample) = states.receive()? {
+            if sample.schema != SCHEMA_VERSION {
+                return Err(format!(
+                    "the world speaks bus schema {}, this robot {SCHEMA_VERSION}",
+                    sample.schema
+                )
+                .into());
+            }
             pending.push(*sample);
         }
         let count = pending.len();
         for (i, msg) in pending.into_iter().enumerate() {
-            let latest = i + 1 == count;
-            if step(&layout, &mut robot, &mut solver, &ports, &mut planned, &msg, latest)? {
+            if driver.take(&msg, i + 1 == count, ports)? {
                 return Ok(());
             }
         }
+        if count == 0 && driver.idle(ports)? {
+            return Ok(());
+        }
     }
-    eprintln!("lsmdp-agent {me}: terminated by signal");
+    eprintln!("lsmdp-agent {}: terminated by signal", ports.me);
     Ok(())
 }
 
-/// Takes in one world state: observes the last joint action, then plans and,
-/// for the latest state, acts. True when the episode is over.
-fn step(
-    layout: &Layout,
-    robot: &mut SocialRobot,
-    solver: &mut dyn SolveService,
-    ports: &Ports,
-    planned: &mut Option<(u32, TickPlan)>,
-    msg: &WorldState,
-    latest: bool,
-) -> Result<bool, Box<dyn std::error::Error>> {
-    if msg.schema != SCHEMA_VERSION {
-        return Err(format!(
-            "the world speaks bus schema {}, this robot {SCHEMA_VERSION}",
-            msg.schema
-        )
-        .into());
-    }
-    if let Some((tick, plan)) = planned.take() {
-        if tick + 1 != msg.tick {
-            // A state we already took in (history after a reconnect): skip.
-            *planned = Some((tick, plan));
-            return Ok(false);
-        }
-        let actions = msg.last_actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
-        robot.observe(actions);
-        send(&ports.telemetry, telemetry(robot, tick, &plan), "telemetry")?;
-    } else if msg.tick > 0 && robot.level() > 0 {
-        // Joined mid-episode without the history: beliefs cannot be rebuilt.
-        return Err(format!("joined at tick {} without the world's history", msg.tick).into());
-    }
-    if msg.done != 0 {
-        return Ok(true);
-    }
+/// The state a world message carries, checked against the layout.
+fn state_of(layout: &Layout, msg: &WorldState) -> Result<State, String> {
     let xy = msg.state.map(i64::from);
-    let state = layout
+    layout
         .state_from_xy([[xy[0], xy[1]], [xy[2], xy[3]], [xy[4], xy[5]], [xy[6], xy[7]]])
-        .map_err(|e| format!("the world sent an invalid state: {e}"))?;
-    let index = layout.index(&state);
-    let plan = loop {
-        match robot.plan(solver, index) {
-            Ok(plan) => break plan,
-            Err(SolveError::UnknownTable(id)) => {
-                eprintln!(
-                    "lsmdp-agent {}: the solver lost table {id:016x}; planning from scratch",
-                    robot.me()
-                );
-                robot.forget_tables();
-            }
-            Err(e) => return Err(e.into()),
-        }
-    };
-    if latest {
-        let action = ActionMsg {
-            schema: SCHEMA_VERSION,
-            robot: robot.me() as u32,
-            tick: msg.tick,
-            action: plan.action as u32,
-        };
-        send(&ports.actions, action, "action")?;
-    }
-    *planned = Some((msg.tick, plan));
-    Ok(false)
+        .map_err(|e| format!("the world sent an invalid state: {e}"))
 }
 
-fn telemetry(robot: &SocialRobot, tick: u32, plan: &TickPlan) -> Telemetry {
-    let marginals = robot.marginals();
-    Telemetry {
-        schema: SCHEMA_VERSION,
-        robot: robot.me() as u32,
-        tick,
-        kind: Telemetry::SOCIAL,
-        level: u32::from(robot.level()),
-        has_belief: u32::from(marginals.is_some()),
-        held: marginals.as_ref().map_or(0, |m| m.held as u32),
-        solves_asked: plan.solves as u32,
-        solves_cached: plan.cached as u32,
-        reserved: 0,
-        goals: marginals.as_ref().map_or([0.0; 3], |m| m.goals),
-        interactions: marginals.as_ref().map_or([[0.0; 6]; 3], |m| m.interactions),
-    }
+/// The joint action that led to a world message's state.
+fn last_actions(msg: &WorldState) -> [Action; 2] {
+    msg.last_actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay))
 }

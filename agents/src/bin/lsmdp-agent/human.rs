@@ -1,0 +1,261 @@
+//! The human robot's driver: a terminal UI (ratatui) that draws the grid,
+//! both robots, the objects, the tick, and the other robot's live belief
+//! about you, and turns keys into actions. Arrow keys or WASD move, space
+//! stays, q quits: the robot then stays for the rest of the episode.
+
+use std::error::Error;
+use std::time::Duration;
+
+use bus_schemas::{Bus, Sub, Telemetry, WorldState};
+use ratatui::DefaultTerminal;
+use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind};
+use ratatui::layout::{Constraint, Layout as Split};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Paragraph};
+use world::{Action, Cell, Goal, InteractionKind, Landmark, Layout, State};
+
+use crate::{Driver, Ports, last_actions, state_of};
+
+/// The robots' names and colours, by robot.
+const ROBOTS: [(&str, char, Color); 2] = [("yellow", 'Y', Color::Yellow), ("red", 'R', Color::Red)];
+
+/// A person at the keyboard.
+pub struct Human {
+    terminal: DefaultTerminal,
+    layout: Layout,
+    me: usize,
+    /// The other robot's telemetry: its belief about me.
+    other: Sub<Telemetry>,
+    belief: Option<Telemetry>,
+    /// The latest world state, its tick and horizon.
+    shown: Option<(State, u32, u32)>,
+    /// The joint action that led to it.
+    last: Option<[Action; 2]>,
+    /// The tick waiting for my key.
+    awaiting: Option<u32>,
+    quit: bool,
+}
+
+impl Human {
+    /// Robot `me`, driven from this terminal.
+    pub fn new(bus: &Bus, layout: &Layout, me: usize) -> Result<Human, Box<dyn Error>> {
+        let other = bus.telemetry_subscriber(1 - me)?;
+        let terminal =
+            ratatui::try_init().map_err(|e| format!("the human robot needs a terminal (stdin and stdout): {e}"))?;
+        eprintln!("lsmdp-agent {me}: human robot at the terminal");
+        Ok(Human {
+            terminal,
+            layout: layout.clone(),
+            me,
+            other,
+            belief: None,
+            shown: None,
+            last: None,
+            awaiting: None,
+            quit: false,
+        })
+    }
+
+    /// Plays `action` for the tick waiting, if one is.
+    fn answer(&mut self, ports: &Ports, action: Action) -> Result<(), Box<dyn Error>> {
+        if let Some(tick) = self.awaiting.take() {
+            ports.act(tick, action)?;
+        }
+        Ok(())
+    }
+
+    fn draw(&mut self) -> Result<(), Box<dyn Error>> {
+        let screen = Screen { human: self };
+        let lines = (screen.grid(), screen.panel());
+        self.terminal.draw(|frame| {
+            let [grid, panel] = Split::horizontal([Constraint::Length(grid_width(&self.layout)), Constraint::Fill(1)])
+                .areas(frame.area());
+            frame.render_widget(Paragraph::new(lines.0).block(Block::bordered().title(" lsmdp ")), grid);
+            frame.render_widget(Paragraph::new(lines.1).block(Block::bordered()), panel);
+        })?;
+        Ok(())
+    }
+}
+
+impl Drop for Human {
+    fn drop(&mut self) {
+        ratatui::restore();
+    }
+}
+
+impl Driver for Human {
+    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>> {
+        if msg.tick > 0 {
+            ports.no_beliefs(msg.tick - 1, Telemetry::HUMAN)?;
+            self.last = Some(last_actions(msg));
+        }
+        self.shown = Some((state_of(&self.layout, msg)?, msg.tick, msg.horizon));
+        self.awaiting = None;
+        if msg.done != 0 {
+            self.draw()?;
+            return Ok(true);
+        }
+        if latest {
+            if self.quit {
+                ports.act(msg.tick, Action::Stay)?;
+            } else {
+                self.awaiting = Some(msg.tick);
+            }
+        }
+        self.draw()?;
+        Ok(false)
+    }
+
+    fn idle(&mut self, ports: &Ports) -> Result<bool, Box<dyn Error>> {
+        let mut changed = false;
+        while let Some(t) = self.other.receive()? {
+            self.belief = (t.has_belief != 0).then_some(*t);
+            changed = true;
+        }
+        while event::poll(Duration::ZERO)? {
+            let Event::Key(key) = event::read()? else {
+                changed = true; // a resize, say: draw again
+                continue;
+            };
+            if key.kind != KeyEventKind::Press {
+                continue;
+            }
+            let action = match key.code {
+                KeyCode::Up | KeyCode::Char('w') => Action::Up,
+                KeyCode::Down | KeyCode::Char('s') => Action::Down,
+                KeyCode::Left | KeyCode::Char('a') => Action::Left,
+                KeyCode::Right | KeyCode::Char('d') => Action::Right,
+                KeyCode::Char(' ') => Action::Stay,
+                KeyCode::Char('q') => {
+                    // Quitting: stay now and for every tick to come.
+                    self.quit = true;
+                    Action::Stay
+                }
+                _ => continue,
+            };
+            self.answer(ports, action)?;
+            changed = true;
+        }
+        if changed {
+            self.draw()?;
+        }
+        Ok(false)
+    }
+}
+
+/// Columns the grid takes: three per cell and the border.
+fn grid_width(layout: &Layout) -> u16 {
+    u16::from(layout.width()) * 3 + 2
+}
+
+/// What the screen says, from the driver's state.
+struct Screen<'a> {
+    human: &'a Human,
+}
+
+impl Screen<'_> {
+    /// The grid: landmarks, objects and robots, me highlighted.
+    fn grid(&self) -> Vec<Line<'static>> {
+        let h = self.human;
+        let Some((state, _, _)) = &h.shown else {
+            return vec![Line::from("waiting for the world")];
+        };
+        (0..h.layout.height())
+            .map(|y| {
+                let spans = (0..h.layout.width()).map(|x| {
+                    let cell = h.layout.cell(i64::from(x), i64::from(y)).expect("on the grid");
+                    cell_span(&h.layout, state, cell, h.me)
+                });
+                Line::from(spans.collect::<Vec<_>>())
+            })
+            .collect()
+    }
+
+    /// The side panel: who I am, the tick, what to do, the other's belief.
+    fn panel(&self) -> Vec<Line<'static>> {
+        let h = self.human;
+        let (name, letter, colour) = ROBOTS[h.me];
+        let other = ROBOTS[1 - h.me].0;
+        let bold = Style::default().add_modifier(Modifier::BOLD);
+        let mut lines = vec![Line::from(vec![
+            Span::raw("You are "),
+            Span::styled(format!("{name} ({letter})"), bold.fg(colour)),
+        ])];
+        if let Some((_, tick, horizon)) = h.shown {
+            lines.push(Line::from(format!("tick {tick} of {horizon}")));
+        }
+        if let Some(last) = h.last {
+            lines.push(Line::from(format!(
+                "last tick: you {}, {other} {}",
+                last[h.me],
+                last[1 - h.me]
+            )));
+        }
+        lines.push(Line::from(""));
+        lines.push(match (h.quit, h.awaiting) {
+            (true, _) => Line::from("you quit: you stay until the episode ends"),
+            (false, Some(_)) => Line::styled("your move: arrows or WASD, space stays, q quits", bold),
+            (false, None) => Line::from("waiting for the world"),
+        });
+        lines.push(Line::from(""));
+        match &h.belief {
+            None => lines.push(Line::from(format!("{other} holds no belief about you"))),
+            Some(t) => {
+                lines.push(Line::from(format!("{other} believes your goals are:")));
+                for g in Goal::ALL {
+                    let p = t.goals[g.index()];
+                    let bar = "#".repeat((p * 20.0).round() as usize);
+                    lines.push(Line::from(format!("  {:<10} {p:4.2} {bar}", g.name())));
+                }
+                lines.push(Line::from(format!("what {other} thinks you do when it goes for:")));
+                for g in Goal::ALL {
+                    let row = &t.interactions[g.index()];
+                    let (k, p) = InteractionKind::ALL
+                        .iter()
+                        .zip(row)
+                        .fold((InteractionKind::None, f64::MIN), |best, (k, &p)| {
+                            if p > best.1 { (*k, p) } else { best }
+                        });
+                    let low = row.iter().copied().fold(f64::MAX, f64::min);
+                    let guess = if p - low < 1e-3 {
+                        "unsure".to_string()
+                    } else {
+                        format!("{} ({p:.2})", k.name())
+                    };
+                    lines.push(Line::from(format!("  {:<10} {guess}", g.name())));
+                }
+            }
+        }
+        lines
+    }
+}
+
+/// One cell, three columns wide.
+fn cell_span(layout: &Layout, state: &State, cell: Cell, me: usize) -> Span<'static> {
+    if let Some(r) = state.robots.iter().position(|&c| c == cell) {
+        let (_, letter, colour) = ROBOTS[r];
+        let style = Style::default().fg(colour).add_modifier(Modifier::BOLD);
+        let style = if r == me {
+            style.add_modifier(Modifier::REVERSED)
+        } else {
+            style
+        };
+        return Span::styled(format!(" {letter} "), style);
+    }
+    if let Some(o) = state.object_at(cell) {
+        let letter = if o == 0 { 'w' } else { 'l' };
+        return Span::styled(format!(" {letter} "), Style::default().fg(Color::Cyan));
+    }
+    match layout.landmark_at(cell) {
+        Some(l) => {
+            let letter = match l {
+                Landmark::Tree => 'T',
+                Landmark::Saw => 'S',
+                Landmark::Fire => 'F',
+            };
+            Span::styled(format!(" {letter} "), Style::default().fg(Color::Green))
+        }
+        None => Span::raw(" . "),
+    }
+}

@@ -1,0 +1,113 @@
+//! Launch files: every shipped example loads and its plans resolve, and each
+//! rule about robot kinds is enforced with one line.
+
+use std::path::Path;
+
+use agents::Plan;
+use launch::launch_file::{HUMAN_DEADLINE_MS, Kind, LaunchFile};
+
+fn examples() -> Vec<std::path::PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_example_loads_and_its_plans_resolve() {
+    let files = examples();
+    let mut kinds = Vec::new();
+    for path in &files {
+        let file = LaunchFile::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let episode = file.episode.resolve().unwrap();
+        let start = episode.layout.start();
+        for p in &file.processes {
+            if let Some(plan) = &p.plan {
+                let plan = Plan::load(plan, &episode.layout).unwrap();
+                let robot = usize::from(p.robot.unwrap());
+                let actions = plan
+                    .resolve(&episode.layout, &start, robot)
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert!(!actions.is_empty(), "{}", path.display());
+            }
+        }
+        let mut robots: Vec<(u8, Kind)> = file
+            .processes
+            .iter()
+            .filter(|p| p.kind.agent().is_some())
+            .map(|p| (p.robot.unwrap(), p.kind))
+            .collect();
+        robots.sort_by_key(|r| r.0);
+        kinds.push([robots[0].1, robots[1].1]);
+    }
+    // One example for each mix the README names.
+    for mix in [
+        [Kind::Social, Kind::Social],
+        [Kind::Social, Kind::Scripted],
+        [Kind::Social, Kind::Human],
+        [Kind::Scripted, Kind::Human],
+    ] {
+        assert!(kinds.contains(&mix), "no example of {mix:?} in {files:?}");
+    }
+}
+
+fn refused(processes: &str) -> String {
+    let base = "[[process]]\nname = \"solver\"\nkind = \"solver\"\n[[process]]\nname = \"world\"\nkind = \"world\"\n";
+    let dir = std::env::temp_dir().join(format!("lsmdp-launch-files-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("f{}.toml", processes.len()));
+    std::fs::write(&path, format!("{base}{processes}")).unwrap();
+    LaunchFile::load(&path).unwrap_err().problem
+}
+
+#[test]
+fn robot_kinds_are_checked() {
+    let social =
+        |name: &str, robot: u8| format!("[[process]]\nname = \"{name}\"\nkind = \"social\"\nrobot = {robot}\n");
+    assert_eq!(
+        refused(&format!(
+            "{}[[process]]\nname = \"r\"\nkind = \"scripted\"\nrobot = 1\n",
+            social("y", 0)
+        )),
+        "process r: a scripted robot, and only one, has a plan"
+    );
+    assert_eq!(
+        refused(&format!(
+            "{}[[process]]\nname = \"r\"\nkind = \"social\"\nrobot = 1\nplan = \"p.toml\"\n",
+            social("y", 0)
+        )),
+        "process r: a scripted robot, and only one, has a plan"
+    );
+    assert_eq!(
+        refused(
+            "[[process]]\nname = \"y\"\nkind = \"human\"\nrobot = 0\n[[process]]\nname = \"r\"\nkind = \"human\"\nrobot = 1\n"
+        ),
+        "one terminal holds one human robot at most"
+    );
+    assert_eq!(
+        refused(&format!("{}{}", social("y", 0), social("r", 0))),
+        "a run needs exactly one robot 0 process, found 2"
+    );
+}
+
+#[test]
+fn a_human_gets_an_hour_unless_told_otherwise() {
+    let human = examples()
+        .into_iter()
+        .find(|p| p.ends_with("human-vs-scripted.toml"))
+        .unwrap();
+    let file = LaunchFile::load(&human).unwrap();
+    assert_eq!(file.robot_deadline_ms(1), HUMAN_DEADLINE_MS);
+    assert_eq!(file.robot_deadline_ms(0), file.deadline_ms);
+    let mut file = file;
+    file.processes
+        .iter_mut()
+        .find(|p| p.kind == Kind::Human)
+        .unwrap()
+        .deadline_ms = Some(5);
+    assert_eq!(file.robot_deadline_ms(1), 5);
+}
