@@ -145,6 +145,10 @@ fn parse_probability(text: &str) -> Result<f64, String> {
     }
 }
 
+/// The environment variable in which `lsmdp run` gives a human robot the
+/// launcher's pid, so Ctrl-C on the robot's raw-mode screen can interrupt the run.
+pub const LAUNCHER_PID: &str = "LSMDP_LAUNCHER_PID";
+
 /// What drives a robot: all three speak the same services, so the world
 /// cannot tell them apart.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]

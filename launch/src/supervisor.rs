@@ -337,8 +337,9 @@ fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
     let mut command = Command::new(&exe);
     command.args(&m.args).stderr(log.try_clone()?);
     if m.spec.kind == Kind::Human {
-        // The human's screen is this terminal.
+        // The human's screen is this terminal; its Ctrl-C comes back to us.
         command.stdin(Stdio::inherit()).stdout(Stdio::inherit());
+        command.env(agents::args::LAUNCHER_PID, std::process::id().to_string());
     } else {
         command.stdin(Stdio::null()).stdout(log);
     }

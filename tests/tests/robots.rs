@@ -162,10 +162,11 @@ impl Drop for Tmux {
     }
 }
 
-#[test]
-fn a_human_at_a_terminal_plays_red_with_the_keys() {
-    let dir = scratch("human");
-    let prefix = prefix("human");
+/// Starts `lsmdp run ... --red human` in a tmux terminal of its own; returns
+/// the terminal, the run's folder, and the file its exit code will be in.
+fn human_run(name: &str) -> (Tmux, std::path::PathBuf, std::path::PathBuf) {
+    let dir = scratch(name);
+    let prefix = prefix(name);
     let out = dir.join("run");
     let exit = dir.join("exit");
     let xdg = dir.join("xdg");
@@ -181,9 +182,29 @@ fn a_human_at_a_terminal_plays_red_with_the_keys() {
         exit.display()
     );
     let tmux = Tmux {
-        socket: format!("lsmdp-test-{}", std::process::id()),
+        socket: format!("lsmdp-test-{}-{name}", std::process::id()),
     };
     tmux.run(&["new-session", "-d", "-s", "human", "-x", "100", "-y", "30", &line]);
+    (tmux, out, exit)
+}
+
+/// Waits for the run's exit code.
+fn exit_code(exit: &std::path::Path) -> String {
+    let started = std::time::Instant::now();
+    while !exit.exists() {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(120),
+            "the run did not end"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    std::fs::read_to_string(exit).unwrap().trim().to_string()
+}
+
+#[test]
+fn a_human_at_a_terminal_plays_red_with_the_keys() {
+    let (tmux, out, exit) = human_run("human");
     // Each key once the screen asks for that tick's move: arrows and WASD,
     // then q, after which red stays by itself.
     for (tick, key) in ["Left", "a", "w"].iter().enumerate() {
@@ -225,4 +246,14 @@ fn a_human_at_a_terminal_plays_red_with_the_keys() {
         5,
         "{progress}"
     );
+}
+
+#[test]
+fn ctrl_c_on_the_human_screen_stops_the_whole_run() {
+    let (tmux, out, exit) = human_run("human-ctrl-c");
+    tmux.until_screen(&["tick 0 of 5", "your move"]);
+    tmux.run(&["send-keys", "-t", "human", "C-c"]);
+    assert_eq!(exit_code(&exit), "130");
+    let progress = std::fs::read_to_string(out.join("progress.log")).unwrap();
+    assert!(progress.contains("interrupted; stopping every process"), "{progress}");
 }

@@ -1,14 +1,16 @@
 //! The human robot's driver: a terminal UI (ratatui) that draws the grid,
 //! both robots, the objects, the tick, and the other robot's live belief
 //! about you, and turns keys into actions. Arrow keys or WASD move, space
-//! stays, q quits: the robot then stays for the rest of the episode.
+//! stays, q quits: the robot then stays for the rest of the episode. Ctrl-C
+//! interrupts the whole run, as it would without the screen.
 
 use std::error::Error;
 use std::time::Duration;
 
+use agents::args::LAUNCHER_PID;
 use bus_schemas::{Bus, Sub, Telemetry, WorldState};
 use ratatui::DefaultTerminal;
-use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind};
+use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 use ratatui::layout::{Constraint, Layout as Split};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
@@ -127,6 +129,10 @@ impl Driver for Human {
                 KeyCode::Left | KeyCode::Char('a') => Action::Left,
                 KeyCode::Right | KeyCode::Char('d') => Action::Right,
                 KeyCode::Char(' ') => Action::Stay,
+                KeyCode::Char('c') if key.modifiers.contains(KeyModifiers::CONTROL) => {
+                    // The screen is raw, so Ctrl-C is a key here: pass it on.
+                    return interrupt_launcher();
+                }
                 KeyCode::Char('q') => {
                     // Quitting: stay now and for every tick to come.
                     self.quit = true;
@@ -142,6 +148,20 @@ impl Driver for Human {
         }
         Ok(false)
     }
+}
+
+/// What Ctrl-C does at a terminal: interrupts the launcher that started this
+/// robot (it then stops every process, this one included); a robot started
+/// by hand just leaves.
+fn interrupt_launcher() -> Result<bool, Box<dyn Error>> {
+    let Some(pid) = std::env::var_os(LAUNCHER_PID) else {
+        return Ok(true);
+    };
+    let status = std::process::Command::new("kill").arg("-INT").arg(&pid).status()?;
+    if !status.success() {
+        return Err(format!("could not interrupt the launcher (pid {})", pid.to_string_lossy()).into());
+    }
+    Ok(false)
 }
 
 /// Columns the grid takes: three per cell and the border.
@@ -211,12 +231,12 @@ impl Screen<'_> {
                 lines.push(Line::from(format!("what {other} thinks you do when it goes for:")));
                 for g in Goal::ALL {
                     let row = &t.interactions[g.index()];
-                    let (k, p) = InteractionKind::ALL
-                        .iter()
-                        .zip(row)
-                        .fold((InteractionKind::None, f64::MIN), |best, (k, &p)| {
+                    let (k, p) = InteractionKind::ALL.iter().zip(row).fold(
+                        (InteractionKind::None, f64::MIN),
+                        |best, (k, &p)| {
                             if p > best.1 { (*k, p) } else { best }
-                        });
+                        },
+                    );
                     let low = row.iter().copied().fold(f64::MAX, f64::min);
                     let guess = if p - low < 1e-3 {
                         "unsure".to_string()
