@@ -219,16 +219,7 @@ fn a_human_at_a_terminal_plays_red_with_the_keys() {
     }
     tmux.until_screen(&["tick 3 of 5", "your move"]);
     tmux.run(&["send-keys", "-t", "human", "q"]);
-    let started = std::time::Instant::now();
-    while !exit.exists() {
-        assert!(
-            started.elapsed() < std::time::Duration::from_secs(120),
-            "the run did not end"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(100));
-    assert_eq!(std::fs::read_to_string(&exit).unwrap().trim(), "0");
+    assert_eq!(exit_code(&exit), "0");
     let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
     let red: Vec<u64> = ticks(&record)
         .iter()
