@@ -5,6 +5,7 @@
 
 pub mod args;
 pub mod belief;
+pub mod bus_solver;
 pub mod hypothesis;
 pub mod plan;
 pub mod social;

@@ -3,7 +3,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every message below, announced in each [`Hello`].
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// Marks a [`Hello`] as ours, whatever its version.
 pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
@@ -211,6 +211,10 @@ pub struct SolveResultMsg {
     pub q: [[f32; 5]; MAX_QUERY],
     /// Boltzmann policy per query state.
     pub policy: [[f32; 5]; MAX_QUERY],
+    /// With [`SolveResultMsg::BUSY`]: how long to wait before sending again, in ms.
+    pub retry_after_ms: u32,
+    /// Unused; keeps the layout explicit.
+    pub reserved: u32,
 }
 
 impl SolveResultMsg {
@@ -240,7 +244,7 @@ pub struct TableRequest {
 }
 
 /// The solver's counters, after every batch.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("lsmdp::SolverStats")]
 pub struct SolverStatsMsg {
@@ -264,4 +268,12 @@ pub struct SolverStatsMsg {
     pub table_bytes: u64,
     /// Milliseconds the last batch took.
     pub last_batch_ms: f64,
+    /// State backups done (one state, all joint actions).
+    pub backups: u64,
+    /// Batches answered busy because the queue was full.
+    pub busy: u64,
+    /// Batches dropped because their client left before they were served.
+    pub abandoned: u64,
+    /// Batches waiting now.
+    pub queued: u64,
 }

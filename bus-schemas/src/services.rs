@@ -24,6 +24,12 @@ pub type Sub<T> = Subscriber<Ipc, T, ()>;
 /// A robot's connection to the solver: batches of requests out, results back.
 pub type SolveClient = Client<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
 
+/// A batch the solver has received and not yet answered.
+pub type ActiveSolve = iceoryx2::active_request::ActiveRequest<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
+
+/// Who sent a request: the solver queues and serves by it.
+pub type ClientId = iceoryx2::identifiers::UniqueClientId;
+
 /// The solver's end of `solver/solve`.
 pub type SolveServer = Server<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
 
@@ -265,9 +271,9 @@ impl Bus {
         self.node
             .service_builder(&name)
             .request_response::<[SolveRequestMsg], [SolveResultMsg]>()
-            .max_clients(16)
+            .max_clients(32)
             .max_servers(4)
-            .max_nodes(32)
+            .max_nodes(64)
             .max_active_requests_per_client(2)
             .max_response_buffer_size(2)
             .open_or_create()
@@ -302,9 +308,9 @@ impl Bus {
         self.node
             .service_builder(&name)
             .request_response::<TableRequest, [f32]>()
-            .max_clients(16)
+            .max_clients(32)
             .max_servers(4)
-            .max_nodes(32)
+            .max_nodes(64)
             .open_or_create()
             .map_err(|e| fail(&format!("cannot open service {TABLE}"))(&e))
     }

@@ -129,7 +129,7 @@ fn time_one(layout: &Layout, level: u8, planner: &PlannerArgs) -> anyhow::Result
 }
 
 /// The CPU's model name, from /proc/cpuinfo where there is one.
-fn cpu_model() -> String {
+pub(crate) fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|info| {

@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Subcommand;
 use world::Layout;
 
-use crate::{bench_cmd, play_cmd, run_cmd, scenarios_cmd, solve_cmd, world_cmd};
+use crate::{bench_cmd, loadtest_cmd, play_cmd, run_cmd, scenarios_cmd, solve_cmd, world_cmd};
 
 /// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
 #[derive(clap::Parser)]
@@ -37,6 +37,8 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Run the processes a launch file names (see launch/examples/).
     Launch(run_cmd::LaunchArgs),
+    /// Load-test the shared solver with client processes that plan like robots.
+    Loadtest(loadtest_cmd::LoadtestArgs),
 }
 
 /// The exit code of every rejected input.
@@ -79,6 +81,7 @@ pub fn main() -> ExitCode {
         Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Run(args) => run_cmd::run(args),
         Command::Launch(args) => run_cmd::launch(args),
+        Command::Loadtest(args) => loadtest_cmd::run(args),
     };
     match result {
         Ok(code) => code,

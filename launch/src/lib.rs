@@ -1,11 +1,13 @@
 //! The `lsmdp` command: inspecting worlds and scenarios, whole episodes in one
 //! process (`play`), single plans (`solve`) and solver benchmarks; launch files,
-//! supervision, record/replay and load tests as they land.
+//! supervision, and load tests of the solver.
 //! It may use every crate of the workspace.
 
 mod bench_cmd;
 pub mod cli;
 pub mod launch_file;
+pub mod loadtest;
+mod loadtest_cmd;
 mod play_cmd;
 pub mod render;
 mod run_cmd;

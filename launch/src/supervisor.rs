@@ -390,7 +390,7 @@ fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Re
 }
 
 /// "(pid N) exited with status 3" / "(pid N) was killed by signal 9".
-fn describe(status: ExitStatus) -> String {
+pub(crate) fn describe(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
         (Some(code), _) => format!("exited with status {code}"),
         (None, Some(signal)) => format!("was killed by signal {signal}"),

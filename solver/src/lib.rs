@@ -9,6 +9,7 @@ pub mod bellman;
 pub mod cpu;
 pub mod gpu;
 pub mod interaction;
+pub mod queue;
 pub mod request;
 pub mod reward;
 pub mod select;

@@ -6,10 +6,12 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    Bus, Command, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, SolverStatsMsg, send,
+    ActiveSolve, Bus, ClientId, Command, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg,
+    SolveResultMsg, SolverStatsMsg, send,
 };
 use clap::Parser;
 use solver::gpu::DeviceBudget;
+use solver::queue::FairQueue;
 use solver::{Backend, BackendChoice, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId, open_backend};
 use world::Layout;
 
@@ -32,6 +34,9 @@ struct Args {
     /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
+    /// Batches that may wait; beyond, a client is answered busy at once.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
+    queue_capacity: u32,
     /// Device memory the wgpu backend may hold, in MiB [default: whatever the adapter can allocate].
     #[arg(long, value_name = "MIB")]
     gpu_memory_mib: Option<u64>,
@@ -81,7 +86,8 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         solver.backend().describe(),
         args.budget_mib
     );
-    let (mut batches, mut errors) = (0u64, 0u64);
+    let mut queue: FairQueue<ClientId, ActiveSolve> = FairQueue::new(args.queue_capacity as usize);
+    let mut counts = Counts::default();
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = commands.receive()? {
             if c.command == Command::STOP {
@@ -92,8 +98,10 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         while let Some(active) = tables.receive()? {
             let id = TableId(active.payload().table);
             let (values, policy) = solver.backend().read_table(id).unwrap_or_default();
-            let response = active.loan_slice_uninit(values.len() + policy.len())?;
-            response
+            let Ok(response) = active.loan_slice_uninit(values.len() + policy.len()) else {
+                continue; // the reader left
+            };
+            let _ = response
                 .write_from_fn(|i| {
                     if i < values.len() {
                         values[i]
@@ -101,45 +109,126 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                         policy[i - values.len()]
                     }
                 })
-                .send()?;
+                .send();
         }
+        // Everything that arrived joins the queue, or is told to come back.
         while let Some(active) = server.receive()? {
-            let started = Instant::now();
-            let answers = match decode(active.payload()) {
-                Ok(requests) => match solver.solve_batch(&requests) {
-                    Ok(results) => results.iter().map(encode).collect(),
-                    Err(e) => {
-                        eprintln!("lsmdp-solver: refused a batch of {}: {e}", requests.len());
-                        vec![refusal(&e); requests.len()]
-                    }
-                },
-                Err(e) => {
-                    eprintln!("lsmdp-solver: refused a malformed batch: {e}");
-                    vec![refusal(&SolveError::Invalid(e)); active.payload().len()]
-                }
-            };
-            errors += answers.iter().filter(|a| a.status != SolveResultMsg::OK).count() as u64;
-            let response = active.loan_slice_uninit(answers.len())?;
-            response.write_from_slice(&answers).send()?;
-            batches += 1;
-            let s = solver.stats();
-            let stats = SolverStatsMsg {
-                schema: SCHEMA_VERSION,
-                reserved: 0,
-                batches,
-                requests: s.requests,
-                cached: s.cached,
-                errors,
-                sweeps: s.sweeps,
-                evicted: s.evicted,
-                table_bytes: solver.table_bytes() as u64,
-                last_batch_ms: started.elapsed().as_secs_f64() * 1e3,
-            };
-            send(&stats_publisher, stats, "lsmdp/solver/stats")?;
+            if let Err(active) = queue.push(active.origin(), active) {
+                // Come back in about half a round: the queue will have moved.
+                let retry = ((counts.last_batch_ms / 2.0) as u32).clamp(1, 100);
+                let mut busy = empty(SolveResultMsg::BUSY, 0);
+                busy.retry_after_ms = retry;
+                counts.busy += 1;
+                let answers = vec![busy; active.payload().len().max(1)];
+                reply(active, &answers, &mut counts);
+            }
         }
+        // Then a round of batches, one client at a time, solved together.
+        let mut round = Vec::new();
+        let mut requests = 0;
+        while requests < MAX_ROUND
+            && let Some(active) = queue.pop()
+        {
+            requests += active.payload().len();
+            round.push(active);
+        }
+        if round.is_empty() {
+            continue;
+        }
+        let started = Instant::now();
+        let answers = serve_round(&mut solver, &round);
+        // A client that died during the round shows as gone once its node is cleaned up.
+        if started.elapsed() > Duration::from_millis(100) {
+            bus.cleanup_dead_nodes();
+        }
+        for (active, answers) in round.into_iter().zip(answers) {
+            counts.errors += answers.iter().filter(|a| a.status != SolveResultMsg::OK).count() as u64;
+            reply(active, &answers, &mut counts);
+            counts.batches += 1;
+        }
+        counts.last_batch_ms = started.elapsed().as_secs_f64() * 1e3;
+        let s = solver.stats();
+        let stats = SolverStatsMsg {
+            schema: SCHEMA_VERSION,
+            reserved: 0,
+            batches: counts.batches,
+            requests: s.requests,
+            cached: s.cached,
+            errors: counts.errors,
+            sweeps: s.sweeps,
+            evicted: s.evicted,
+            table_bytes: solver.table_bytes() as u64,
+            last_batch_ms: counts.last_batch_ms,
+            backups: solver.backend().backups(),
+            busy: counts.busy,
+            abandoned: counts.abandoned,
+            queued: queue.len() as u64,
+        };
+        send(&stats_publisher, stats, "lsmdp/solver/stats")?;
     }
     eprintln!("lsmdp-solver: terminated by signal");
     Ok(())
+}
+
+/// The most requests one round solves together (a round takes one batch per
+/// client in turn until it has this many).
+const MAX_ROUND: usize = 4 * MAX_BATCH;
+
+/// What the solver counts beyond the library's [`Solver`] stats.
+#[derive(Default)]
+struct Counts {
+    batches: u64,
+    errors: u64,
+    busy: u64,
+    abandoned: u64,
+    last_batch_ms: f64,
+}
+
+/// Answers one batch; a client that left is counted, not an error, and its
+/// request (with the shared memory it holds) is dropped here either way.
+fn reply(active: ActiveSolve, answers: &[SolveResultMsg], counts: &mut Counts) {
+    let connected = active.is_connected();
+    let sent = active
+        .loan_slice_uninit(answers.len())
+        .map(|r| r.write_from_slice(answers).send());
+    if !connected || !matches!(sent, Ok(Ok(()))) {
+        counts.abandoned += 1;
+    }
+}
+
+/// The answers to a round of batches: solved as one batch (a backend shares
+/// work across it), or batch by batch when that fails, so one client's bad
+/// request is refused to it alone.
+fn serve_round(solver: &mut Solver<Box<dyn Backend>>, round: &[ActiveSolve]) -> Vec<Vec<SolveResultMsg>> {
+    let decoded: Vec<Result<Vec<SolveRequest>, String>> = round.iter().map(|a| decode(a.payload())).collect();
+    let all: Vec<SolveRequest> = decoded.iter().flatten().flatten().cloned().collect();
+    if decoded.iter().all(Result::is_ok)
+        && let Ok(results) = solver.solve_batch(&all)
+    {
+        let mut results = results.iter().map(encode);
+        return decoded
+            .iter()
+            .flatten()
+            .map(|batch| results.by_ref().take(batch.len()).collect())
+            .collect();
+    }
+    round
+        .iter()
+        .zip(decoded)
+        .map(|(active, batch)| match batch {
+            Ok(requests) => match solver.solve_batch(&requests) {
+                Ok(results) => results.iter().map(encode).collect(),
+                Err(e) => {
+                    eprintln!("lsmdp-solver: refused a batch of {}: {e}", requests.len());
+                    vec![refusal(&e); requests.len()]
+                }
+            },
+            Err(e) => {
+                eprintln!("lsmdp-solver: refused a malformed batch: {e}");
+                vec![refusal(&SolveError::Invalid(e)); active.payload().len()]
+            }
+        })
+        .collect()
 }
 
 /// The wire requests as the library's, checked.
@@ -211,5 +300,7 @@ fn empty(status: u32, table: u64) -> SolveResultMsg {
         query_len: 0,
         q: [[0.0; 5]; MAX_QUERY],
         policy: [[0.0; 5]; MAX_QUERY],
+        retry_after_ms: 0,
+        reserved: 0,
     }
 }

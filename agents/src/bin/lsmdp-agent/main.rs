@@ -12,7 +12,6 @@
 mod human;
 mod scripted;
 mod social;
-mod solver_client;
 
 use std::error::Error;
 use std::path::PathBuf;

@@ -3,12 +3,12 @@
 use std::error::Error;
 use std::time::Duration;
 
+use agents::bus_solver::BusSolver;
 use agents::{PlannerConfig, SocialRobot, TickPlan};
 use bus_schemas::{Bus, SCHEMA_VERSION, Telemetry, WorldState, send};
 use solver::SolveError;
 use world::{Layout, ResolvedEpisode};
 
-use crate::solver_client::BusSolver;
 use crate::{Driver, Ports, last_actions, state_of};
 
 /// A [`SocialRobot`] on the bus.

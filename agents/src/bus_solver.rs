@@ -1,9 +1,10 @@
-//! The robot's side of `lsmdp/solver/solve`: the planner's [`SolveService`]
-//! over the bus, resending when the solver process is gone and back.
+//! A client's side of `lsmdp/solver/solve`: the planner's [`SolveService`]
+//! over the bus, resending when the solver process is gone and back, and
+//! after the wait a busy solver asks for. Robots and load-test clients use it.
 
 use std::time::{Duration, Instant};
 
-use agents::SolveService;
+use crate::SolveService;
 use bus_schemas::{
     Bus, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, SCHEMA_VERSION, SolveClient, SolveRequestMsg, SolveResultMsg,
 };
@@ -15,6 +16,33 @@ pub struct BusSolver<'a> {
     client: SolveClient,
     /// How long one batch may wait for its answer before it is sent again.
     pub timeout: Duration,
+    /// What came of the batches sent so far.
+    pub counts: ExchangeCounts,
+}
+
+/// Batches sent to the solver and what came back: `sent` is always the sum
+/// of the other four.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ExchangeCounts {
+    /// Batches sent (each resend counts again).
+    pub sent: u64,
+    /// Answered with results.
+    pub answered: u64,
+    /// Answered busy (then sent again after the wait asked for).
+    pub busy: u64,
+    /// Answered with an error.
+    pub errors: u64,
+    /// Not answered in time, or the solver went away (then sent again).
+    pub unanswered: u64,
+}
+
+/// One exchange with the solver.
+enum Answer {
+    Results(Vec<SolveResultMsg>),
+    /// Busy: send again after this long.
+    Busy(Duration),
+    /// No answer: the solver is gone, or took longer than the timeout.
+    None,
 }
 
 impl<'a> BusSolver<'a> {
@@ -24,11 +52,12 @@ impl<'a> BusSolver<'a> {
             bus,
             client: bus.solve_client()?,
             timeout,
+            counts: ExchangeCounts::default(),
         })
     }
 
-    /// Sends one batch and waits for its answer; `None` if the solver went away.
-    fn exchange(&self, batch: &[SolveRequestMsg]) -> Result<Option<Vec<SolveResultMsg>>, SolveError> {
+    /// Sends one batch and waits for its answer.
+    fn exchange(&self, batch: &[SolveRequestMsg]) -> Result<Answer, SolveError> {
         let unavailable = |e: &dyn std::fmt::Debug| SolveError::Unavailable(format!("{e:?}"));
         let request = self
             .client
@@ -38,11 +67,15 @@ impl<'a> BusSolver<'a> {
         let sent = Instant::now();
         while self.bus.wait(Duration::from_millis(1)) {
             if let Some(response) = pending.receive().map_err(|e| unavailable(&e))? {
-                return Ok(Some(response.payload().to_vec()));
+                let answers = response.payload();
+                if let Some(busy) = answers.iter().find(|a| a.status == SolveResultMsg::BUSY) {
+                    return Ok(Answer::Busy(Duration::from_millis(u64::from(busy.retry_after_ms))));
+                }
+                return Ok(Answer::Results(answers.to_vec()));
             }
             let gone = pending.number_of_server_connections() == 0 || !pending.is_connected();
             if gone || sent.elapsed() > self.timeout {
-                return Ok(None);
+                return Ok(Answer::None);
             }
         }
         Err(SolveError::Unavailable("terminated by signal".into()))
@@ -55,19 +88,39 @@ impl SolveService for BusSolver<'_> {
         for chunk in requests.chunks(MAX_BATCH) {
             let batch = chunk.iter().map(encode).collect::<Result<Vec<_>, _>>()?;
             let answers = loop {
-                match self.exchange(&batch)? {
-                    Some(answers) => break answers,
-                    None => {
-                        eprintln!("lsmdp-agent: the solver did not answer; waiting for it and sending again");
-                        self.bus.cleanup_dead_nodes();
-                        if !self.bus.wait(Duration::from_millis(200)) {
-                            return Err(SolveError::Unavailable("terminated by signal".into()));
-                        }
+                self.counts.sent += 1;
+                let answer = self.exchange(&batch).inspect_err(|_| self.counts.errors += 1)?;
+                let pause = match answer {
+                    Answer::Results(answers) => break answers,
+                    Answer::Busy(retry) => {
+                        self.counts.busy += 1;
+                        retry
                     }
+                    Answer::None => {
+                        self.counts.unanswered += 1;
+                        eprintln!("the solver did not answer; waiting for it and sending again");
+                        self.bus.cleanup_dead_nodes();
+                        Duration::from_millis(200)
+                    }
+                };
+                if !self.bus.wait(pause) {
+                    return Err(SolveError::Unavailable("terminated by signal".into()));
                 }
             };
-            for (request, answer) in chunk.iter().zip(answers) {
-                results.push(decode(request, &answer)?);
+            let decoded: Result<Vec<SolveResult>, SolveError> = chunk
+                .iter()
+                .zip(&answers)
+                .map(|(request, answer)| decode(request, answer))
+                .collect();
+            match decoded {
+                Ok(batch) => {
+                    self.counts.answered += 1;
+                    results.extend(batch);
+                }
+                Err(e) => {
+                    self.counts.errors += 1;
+                    return Err(e);
+                }
             }
         }
         Ok(results)

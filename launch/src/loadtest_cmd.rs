@@ -1,0 +1,418 @@
+//! `lsmdp loadtest`: a solver (started, or attached to) and N client
+//! processes (`lsmdp-loadclient`) that each play a social robot against it;
+//! a live progress line from the solver's counters, then the summary of
+//! `crate::loadtest`, or with `--sweep-clients` one line per client count.
+
+use std::fs::File;
+use std::io::{IsTerminal, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Process, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use bus_schemas::{Bus, Command, Role, SCHEMA_VERSION, SolverStatsMsg, Sub, send};
+use serde::Deserialize;
+use solver::BackendChoice;
+
+use crate::cli::{Failed, LayoutArg, emit};
+use crate::loadtest::{ClientReport, SolverSide, Summary};
+
+/// `lsmdp loadtest` flags.
+#[derive(clap::Args)]
+pub(crate) struct LoadtestArgs {
+    /// Client processes.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=24))]
+    clients: u32,
+    /// How long the clients send, in seconds ...
+    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds)]
+    duration: f64,
+    /// ... or how many batches each client sends.
+    #[arg(long, conflicts_with = "duration", value_parser = clap::value_parser!(u64).range(1..))]
+    requests: Option<u64>,
+    #[command(flatten)]
+    layout: LayoutArg,
+    /// A mix file: `levels = [0, 1, 2]`, the clients' levels in turn [default: 0, 1].
+    #[arg(long, value_name = "FILE")]
+    mix: Option<PathBuf>,
+    /// The solver's backend: auto, cpu or wgpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+    /// Solver threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Batches the solver lets wait before it answers busy.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
+    queue_capacity: u32,
+    /// Use the solver already serving on this bus prefix instead of starting one.
+    #[arg(long, value_name = "PREFIX")]
+    attach: Option<String>,
+    /// Also write the summary as JSON here.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Run once per client count and print throughput and p99 against it.
+    #[arg(long, value_name = "N,N,...", value_delimiter = ',', conflicts_with = "clients",
+          value_parser = clap::value_parser!(u32).range(1..=24))]
+    sweep_clients: Option<Vec<u32>>,
+}
+
+fn parse_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s > 0.0 && s.is_finite() => Ok(s),
+        _ => Err(format!("expected a positive number of seconds, got `{text}`")),
+    }
+}
+
+/// A mix file.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Mix {
+    levels: Vec<toml::Spanned<i64>>,
+}
+
+/// The clients' levels, in turn.
+fn mix_levels(path: Option<&Path>) -> anyhow::Result<Vec<u8>> {
+    let Some(path) = path else {
+        return Ok(vec![0, 1]);
+    };
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| world::InputError::unreadable(&origin, &e))?;
+    let mix: Mix = toml::from_str(&text).map_err(|e| world::InputError::from_toml(&origin, &text, &e))?;
+    if mix.levels.is_empty() {
+        return Err(world::InputError::at(&origin, &text, None, "`levels` needs at least one level").into());
+    }
+    mix.levels
+        .iter()
+        .map(|l| {
+            world::episode::parse_level(&l.get_ref().to_string())
+                .map_err(|e| world::InputError::at(&origin, &text, Some(l.span().start), e).into())
+        })
+        .collect()
+}
+
+pub(crate) fn run(args: LoadtestArgs) -> anyhow::Result<ExitCode> {
+    let levels = mix_levels(args.mix.as_deref())?;
+    args.layout.load()?; // a bad layout is refused before anything starts
+    let counts = args.sweep_clients.clone().unwrap_or_else(|| vec![args.clients]);
+    let mut summaries = Vec::new();
+    for &clients in &counts {
+        summaries.push(one_test(&args, clients, &levels)?);
+    }
+    if args.sweep_clients.is_some() {
+        emit(&sweep_table(&summaries))?;
+    } else {
+        emit(&summaries[0].render())?;
+    }
+    if let Some(out) = &args.out {
+        let json = match summaries.as_slice() {
+            [one] => serde_json::to_string_pretty(one)?,
+            all => serde_json::to_string_pretty(all)?,
+        };
+        std::fs::write(out, json + "\n").with_context(|| format!("{}: cannot write", out.display()))?;
+    }
+    let failed: Vec<String> = summaries
+        .iter()
+        .flat_map(|s| &s.per_client)
+        .filter_map(|c| c.failed.as_ref().map(|why| format!("client {}: {why}", c.client)))
+        .collect();
+    if !failed.is_empty() {
+        return Err(Failed(format!(
+            "{} of the clients failed ({})",
+            failed.len(),
+            failed.join("; ")
+        ))
+        .into());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Throughput and latency against client count.
+fn sweep_table(summaries: &[Summary]) -> String {
+    let first = &summaries[0];
+    let mut out = format!(
+        "load test sweep on {}, solver {}, on {}\n clients  solves/s   backups/s   p50 ms    p99 ms   busy\n",
+        first.layout, first.backend, first.machine
+    );
+    for s in summaries {
+        let all: Vec<f64> = s.latency.values().map(|l| l.p99).collect();
+        let p50: Vec<f64> = s.latency.values().map(|l| l.p50).collect();
+        let worst = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+        out.push_str(&format!(
+            " {:>7}  {:>8.1}   {:>9.3e}  {:>7.1}  {:>8.1}  {:>5}\n",
+            s.clients,
+            s.solves_per_s,
+            s.backups_per_s,
+            worst(&p50),
+            worst(&all),
+            s.exchanges.busy
+        ));
+    }
+    out.push_str("(p50 and p99: the worst over the request kinds)\n");
+    out
+}
+
+/// A solver process this command started.
+struct OwnSolver {
+    child: Child,
+    log: PathBuf,
+}
+
+/// One load test with `clients` clients.
+fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<Summary> {
+    let bin_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let work = std::env::temp_dir().join(format!("lsmdp-loadtest-{}-{clients}", std::process::id()));
+    std::fs::create_dir_all(&work).with_context(|| format!("{}: cannot create", work.display()))?;
+    let prefix = args
+        .attach
+        .clone()
+        .unwrap_or_else(|| format!("lsmdp_{}_load{clients}_", std::process::id()));
+    let bus = Bus::join(&prefix, "loadtest")?;
+    let stats = bus.stats_subscriber()?;
+    let hello = bus.hello_subscriber()?;
+    let mut own = match &args.attach {
+        Some(_) => None,
+        None => Some(start_solver(args, &bin_dir, &work, &prefix, &hello, &bus)?),
+    };
+    let result = drive(
+        args,
+        clients,
+        levels,
+        &bin_dir,
+        &work,
+        &prefix,
+        &bus,
+        &stats,
+        own.as_mut(),
+    );
+    if let Some(solver) = &mut own {
+        let commands = bus.command_publisher()?;
+        let _ = send(
+            &commands,
+            Command {
+                schema: SCHEMA_VERSION,
+                command: Command::STOP,
+            },
+            "lsmdp/control/command",
+        );
+        let stopped = Instant::now();
+        while solver.child.try_wait()?.is_none() && stopped.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = solver.child.kill();
+        let _ = solver.child.wait();
+        drop((stats, hello, bus));
+        Bus::remove_leftovers(&prefix);
+    }
+    result
+}
+
+fn start_solver(
+    args: &LoadtestArgs,
+    bin_dir: &Path,
+    work: &Path,
+    prefix: &str,
+    hello: &Sub<bus_schemas::Hello>,
+    bus: &Bus,
+) -> anyhow::Result<OwnSolver> {
+    let log = work.join("solver.log");
+    let mut command = Process::new(bin_dir.join("lsmdp-solver"));
+    command.args(["--prefix", prefix, "--threads", &args.threads.to_string()]);
+    command.args(["--backend", backend_name(args.backend)]);
+    command.args(["--queue-capacity", &args.queue_capacity.to_string()]);
+    if let Some(layout) = &args.layout.layout {
+        command.arg("--layout").arg(layout);
+    }
+    let mut child = command
+        .stdin(Stdio::null())
+        .stdout(File::create(&log)?)
+        .stderr(File::create(&log).and_then(|_| File::options().append(true).open(&log))?)
+        .spawn()
+        .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-solver").display()))?;
+    let started = Instant::now();
+    loop {
+        while let Some(h) = hello.receive()? {
+            if h.role == Role::Solver as u32 {
+                if let Some(refusal) = bus_schemas::check_schema("the solver", h.schema) {
+                    let _ = child.kill();
+                    bail!("{refusal}");
+                }
+                return Ok(OwnSolver { child, log });
+            }
+        }
+        if let Some(status) = child.try_wait()? {
+            bail!(
+                "the solver exited ({status}) before it was ready; see {}",
+                log.display()
+            );
+        }
+        if started.elapsed() > Duration::from_secs(300) || !bus.wait(Duration::from_millis(5)) {
+            let _ = child.kill();
+            bail!("the solver did not get ready; see {}", log.display());
+        }
+    }
+}
+
+fn backend_name(choice: BackendChoice) -> &'static str {
+    match choice {
+        BackendChoice::Auto => "auto",
+        BackendChoice::Cpu => "cpu",
+        BackendChoice::Wgpu => "wgpu",
+    }
+}
+
+/// Starts the clients, shows progress until all have ended, and sums up.
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    args: &LoadtestArgs,
+    clients: u32,
+    levels: &[u8],
+    bin_dir: &Path,
+    work: &Path,
+    prefix: &str,
+    bus: &Bus,
+    stats: &Sub<SolverStatsMsg>,
+    own: Option<&mut OwnSolver>,
+) -> anyhow::Result<Summary> {
+    // Counters before the test (an attached solver has served before).
+    std::thread::sleep(Duration::from_millis(50));
+    let mut first: Option<SolverStatsMsg> = None;
+    let mut last: Option<SolverStatsMsg> = None;
+    while let Some(s) = stats.receive()? {
+        first = Some(*s);
+    }
+    let mut children = Vec::new();
+    for k in 0..clients {
+        let level = levels[k as usize % levels.len()];
+        let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
+        command.args([
+            "--prefix",
+            prefix,
+            "--client",
+            &k.to_string(),
+            "--level",
+            &level.to_string(),
+        ]);
+        match args.requests {
+            Some(n) => command.args(["--batches", &n.to_string()]),
+            None => command.args(["--duration-ms", &((args.duration * 1e3) as u64).to_string()]),
+        };
+        if let Some(layout) = &args.layout.layout {
+            command.arg("--layout").arg(layout);
+        }
+        let child = command
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(File::create(work.join(format!("client-{k}.log")))?)
+            .spawn()
+            .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))?;
+        children.push((k, level, Some(child)));
+    }
+    let started = Instant::now();
+    let live = std::io::stderr().is_terminal();
+    let mut shown = Instant::now();
+    let mut reports = Vec::new();
+    while children.iter().any(|c| c.2.is_some()) {
+        if !bus.wait(Duration::from_millis(20)) {
+            for (_, _, child) in &mut children {
+                if let Some(c) = child {
+                    let _ = c.kill();
+                }
+            }
+            bail!("interrupted");
+        }
+        while let Some(s) = stats.receive()? {
+            last = Some(*s);
+        }
+        // A client still sending a minute after the test's time is stuck: stop it.
+        let overdue = args.requests.is_none() && started.elapsed().as_secs_f64() > args.duration + 60.0;
+        for (k, level, slot) in &mut children {
+            let Some(child) = slot else { continue };
+            if overdue {
+                let _ = child.kill();
+            }
+            let Some(status) = child.try_wait()? else { continue };
+            let mut out = String::new();
+            child.stdout.take().map(|mut o| o.read_to_string(&mut out));
+            let report = if status.success() {
+                serde_json::from_str::<ClientReport>(out.trim()).map_err(|e| format!("an unreadable report: {e}"))
+            } else {
+                Err(format!(
+                    "{}; see {}",
+                    crate::supervisor::describe(status),
+                    work.join(format!("client-{k}.log")).display()
+                ))
+            };
+            reports.push((*k, *level, report));
+            *slot = None;
+        }
+        if shown.elapsed() >= Duration::from_secs(1) {
+            shown = Instant::now();
+            let line = progress(started.elapsed(), last.as_ref(), first.as_ref());
+            if live {
+                eprint!("\r{line}\x1b[K");
+            } else {
+                eprintln!("{line}");
+            }
+        }
+    }
+    if live {
+        eprintln!();
+    }
+    reports.sort_by_key(|r| r.0);
+    let (first, last) = (first.unwrap_or_default(), last.unwrap_or_default());
+    let solver = SolverSide {
+        backups: last.backups.saturating_sub(first.backups),
+        table_bytes: last.table_bytes,
+        evicted: last.evicted.saturating_sub(first.evicted),
+        busy: last.busy.saturating_sub(first.busy),
+        abandoned: last.abandoned.saturating_sub(first.abandoned),
+    };
+    let backend = match own {
+        Some(own) => solver_description(&own.log),
+        None => format!("attached on {prefix}"),
+    };
+    let layout = args
+        .layout
+        .layout
+        .as_ref()
+        .map_or("the small world".to_string(), |p| p.display().to_string());
+    Ok(Summary::new(
+        crate::bench_cmd::cpu_model(),
+        backend,
+        layout,
+        reports,
+        solver,
+    ))
+}
+
+/// The progress line: the solver's counters since the start.
+fn progress(elapsed: Duration, last: Option<&SolverStatsMsg>, first: Option<&SolverStatsMsg>) -> String {
+    let (Some(now), base) = (last, first.copied().unwrap_or_default()) else {
+        return format!("{:>6.1} s  waiting for the first answer", elapsed.as_secs_f64());
+    };
+    let solves = now.requests.saturating_sub(base.requests);
+    format!(
+        "{:>6.1} s  {} batches  {} solves ({:.1}/s)  busy {}  errors {}  queued {}",
+        elapsed.as_secs_f64(),
+        now.batches.saturating_sub(base.batches),
+        solves,
+        solves as f64 / elapsed.as_secs_f64().max(1e-3),
+        now.busy.saturating_sub(base.busy),
+        now.errors.saturating_sub(base.errors),
+        now.queued
+    )
+}
+
+/// What the solver says it serves on, from its log's first line.
+fn solver_description(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    text.lines()
+        .find_map(|l| {
+            l.split_once(" on ")
+                .map(|(_, rest)| rest.split(", budget").next().unwrap_or(rest))
+        })
+        .unwrap_or("(unknown backend)")
+        .to_string()
+}
