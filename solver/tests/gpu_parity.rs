@@ -139,3 +139,47 @@ fn wgpu_tables_equal_cpu_tables_on_the_small_world() {
     // A looser tolerance than the planner's keeps the test short on lavapipe.
     parity_on("small", 0.1, None);
 }
+
+#[test]
+fn a_batch_of_solves_run_together_equals_the_cpu() {
+    let Some(gpu) = gpu() else { return };
+    let layout = Layout::builtin("tiny").unwrap();
+    let mut cpu = CpuBackend::new(&layout, 2).unwrap();
+    let mut wgpu = WgpuBackend::new(&layout, gpu, DeviceBudget::default()).unwrap();
+    let first = request(1, Reward::physical(&[Goal::LogFire], 1), Opponent::Uniform, None, 1e-4);
+    let id = both(&mut cpu, &mut wgpu, &first, "the table the batch reads");
+    // Independent solves of different lengths in one batch: cold, warm, mixed.
+    let batch = [
+        request(
+            0,
+            Reward::physical(&[Goal::WaterTree], 0),
+            Opponent::Uniform,
+            None,
+            1e-4,
+        ),
+        request(
+            1,
+            Reward::physical(&[Goal::LogSaw], 1),
+            Opponent::Uniform,
+            Some(id),
+            1e-2,
+        ),
+        request(
+            0,
+            Reward::physical(&[Goal::LogSaw], 0),
+            Opponent::Mixture(vec![(1.0, id)]),
+            None,
+            1e-3,
+        ),
+    ];
+    let jobs: Vec<(TableId, &SolveRequest)> = batch.iter().map(|r| (r.table_id(), r)).collect();
+    let a = cpu.solve_batch(&jobs).unwrap();
+    let b = wgpu.solve_batch(&jobs).unwrap();
+    assert_eq!(a, b, "sweeps and residuals");
+    for (k, (id, _)) in jobs.iter().enumerate() {
+        let (va, pa) = cpu.read_table(*id).unwrap();
+        let (vb, pb) = wgpu.read_table(*id).unwrap();
+        same_bits(&format!("batch job {k}: values"), &va, &vb);
+        same_bits(&format!("batch job {k}: policies"), &pa, &pb);
+    }
+}

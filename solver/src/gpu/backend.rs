@@ -326,12 +326,13 @@ impl WgpuBackend {
         4 * (dense + n + n + 5 * n + psi)
     }
 
-    /// Refuses a request that would take the backend past its memory limit.
-    fn check_memory(&self, request: &SolveRequest) -> Result<(), SolveError> {
+    /// Refuses a request that would take the backend past its memory limit,
+    /// beside `pending` bytes of other solves' scratch.
+    fn check_memory(&self, request: &SolveRequest, pending: u64) -> Result<(), SolveError> {
         let Some(limit) = self.memory_limit else {
             return Ok(());
         };
-        let (need, held) = (self.bytes_needed(request), self.memory_in_use());
+        let (need, held) = (self.bytes_needed(request), self.memory_in_use() + pending);
         if held + need > limit {
             return Err(SolveError::OutOfMemory(format!(
                 "a solve needs {} MiB of device memory; {} MiB are held by {} tables, of a {} MiB limit",
@@ -346,8 +347,8 @@ impl WgpuBackend {
 
     /// The buffers of one solve, allocated where the adapter's own
     /// out-of-memory error comes back as an error instead of a panic.
-    fn scratch<'r>(&self, request: &'r SolveRequest) -> Result<Scratch<'r>, SolveError> {
-        self.check_memory(request)?;
+    fn scratch<'r>(&self, request: &'r SolveRequest, pending: u64) -> Result<Scratch<'r>, SolveError> {
+        self.check_memory(request, pending)?;
         let n = self.model.valid().len();
         let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scratch = Scratch {
@@ -371,65 +372,102 @@ impl WgpuBackend {
         }
     }
 
-    fn solve_one(&mut self, request: &SolveRequest) -> Result<(GpuTable, SolveStats), SolveError> {
+    /// Solves a group of independent requests together: every submission
+    /// carries a few sweeps of each solve still running, so the device has
+    /// many solves' work at once. Returns each one's table and stats.
+    fn solve_group(&mut self, requests: &[&SolveRequest]) -> Result<Vec<(GpuTable, SolveStats)>, SolveError> {
         let n = self.model.valid().len();
-        let s = self.scratch(request)?;
-        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        if let Some(id) = request.warm_start {
-            encoder.copy_buffer_to_buffer(&self.table(id)?.values, 0, &s.values, 0, n as u64 * 4);
+        let mut jobs: Vec<(Scratch, SolveStats)> = Vec::with_capacity(requests.len());
+        let mut pending = 0;
+        for request in requests {
+            let s = self.scratch(request, pending)?;
+            pending += self.bytes_needed(request);
+            let stats = SolveStats {
+                sweeps: 0,
+                residual: f32::INFINITY,
+            };
+            jobs.push((s, stats));
         }
-        // ψ̄, mixed on the device in the request's order.
-        if let Opponent::Mixture(parts) = &request.opponent {
-            for (w, id) in parts {
-                let p = Params {
-                    weight: *w,
-                    ..s.params()
-                };
-                self.each_slice(&mut encoder, &self.kernels.mix, p, &s, (&self.table(*id)?.policy, 5), 5);
+        let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
+        for (s, _) in &jobs {
+            if let Some(id) = s.request.warm_start {
+                encoder.copy_buffer_to_buffer(&self.table(id)?.values, 0, &s.values, 0, n as u64 * 4);
+            }
+            // ψ̄, mixed on the device in the request's order.
+            if let Opponent::Mixture(parts) = &s.request.opponent {
+                for (w, id) in parts {
+                    let p = Params {
+                        weight: *w,
+                        ..s.params()
+                    };
+                    self.each_slice(&mut encoder, &self.kernels.mix, p, s, (&self.table(*id)?.policy, 5), 5);
+                }
             }
         }
         self.submit(encoder);
-        let mut stats = SolveStats {
-            sweeps: 0,
-            residual: f32::INFINITY,
-        };
         let zeros = vec![0u8; SWEEPS_PER_SUBMISSION as usize * 4];
-        while stats.sweeps < request.max_sweeps {
-            let batch = SWEEPS_PER_SUBMISSION.min(request.max_sweeps - stats.sweeps);
-            self.gpu.queue.write_buffer(&s.residual, 0, &zeros);
+        // Sweeps each running solve takes in the next submission (0: finished).
+        let mut batches: Vec<u32> = jobs
+            .iter()
+            .map(|(s, _)| SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps))
+            .collect();
+        while batches.iter().any(|&b| b > 0) {
             let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-            for slot in 0..batch {
-                let p = Params { slot, ..s.params() };
-                self.each_slice(&mut encoder, &self.kernels.fill_u, p, &s, (&s.rewards, 1), 1);
-                self.each_slice(&mut encoder, &self.kernels.sweep, p, &s, (&s.rewards, 1), 1);
+            for ((s, _), &batch) in jobs.iter().zip(&batches) {
+                if batch > 0 {
+                    self.gpu.queue.write_buffer(&s.residual, 0, &zeros);
+                }
+            }
+            for slot in 0..SWEEPS_PER_SUBMISSION {
+                for ((s, _), &batch) in jobs.iter().zip(&batches) {
+                    if slot < batch {
+                        let p = Params { slot, ..s.params() };
+                        self.each_slice(&mut encoder, &self.kernels.fill_u, p, s, (&s.rewards, 1), 1);
+                        self.each_slice(&mut encoder, &self.kernels.sweep, p, s, (&s.rewards, 1), 1);
+                    }
+                }
             }
             self.submit(encoder);
-            let bytes = self.gpu.read(&s.residual).map_err(gpu_error)?;
-            let residuals: &[f32] = bytemuck::cast_slice(&bytes);
-            let ran = residuals[..batch as usize].iter().position(|&r| r < request.tol);
-            let done = ran.map_or(batch, |k| k as u32 + 1);
-            stats.sweeps += done;
-            stats.residual = residuals[done as usize - 1];
-            self.backups += u64::from(done) * n as u64;
-            if ran.is_some() {
-                break;
+            for ((s, stats), batch) in jobs.iter_mut().zip(&mut batches) {
+                if *batch == 0 {
+                    continue;
+                }
+                let bytes = self.gpu.read(&s.residual).map_err(gpu_error)?;
+                let residuals: &[f32] = bytemuck::cast_slice(&bytes);
+                let ran = residuals[..*batch as usize].iter().position(|&r| r < s.request.tol);
+                let done = ran.map_or(*batch, |k| k as u32 + 1);
+                stats.sweeps += done;
+                stats.residual = residuals[done as usize - 1];
+                self.backups += u64::from(done) * n as u64;
+                *batch = match ran {
+                    Some(_) => 0,
+                    None => SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps - stats.sweeps),
+                };
             }
         }
         // The policy of the final values.
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        self.each_slice(&mut encoder, &self.kernels.fill_u, s.params(), &s, (&s.rewards, 1), 1);
-        self.each_slice(&mut encoder, &self.kernels.policy, s.params(), &s, (&s.policy, 5), 1);
+        for (s, _) in &jobs {
+            self.each_slice(&mut encoder, &self.kernels.fill_u, s.params(), s, (&s.rewards, 1), 1);
+            self.each_slice(&mut encoder, &self.kernels.policy, s.params(), s, (&s.policy, 5), 1);
+            self.backups += n as u64;
+        }
         self.submit(encoder);
-        self.backups += n as u64;
-        Ok((
-            GpuTable {
-                values: s.values,
-                policy: s.policy,
-            },
-            stats,
-        ))
+        Ok(jobs
+            .into_iter()
+            .map(|(s, stats)| {
+                let table = GpuTable {
+                    values: s.values,
+                    policy: s.policy,
+                };
+                (table, stats)
+            })
+            .collect())
     }
 }
+
+/// Scratch bytes one group of solves may hold at once.
+const GROUP_BYTES: u64 = 1 << 30;
 
 /// Cuts the valid positions into [`Slice`]s whose bindings fit `binding`
 /// bytes, with offsets on `align`. A state's successors lie within `reach`
@@ -588,20 +626,36 @@ impl Backend for WgpuBackend {
             crate::cpu::check_request(request, self.model(), |t| self.tables.contains_key(&t))?;
         }
         let mut stats = Vec::with_capacity(jobs.len());
-        for (k, (id, request)) in jobs.iter().enumerate() {
+        let mut start = 0;
+        while start < jobs.len() {
+            // As many solves as fit the group's scratch and the device (one at least).
+            let free = self
+                .memory_limit
+                .map_or(u64::MAX, |l| l.saturating_sub(self.memory_in_use()));
+            let cap = GROUP_BYTES.min(free);
+            let mut end = start + 1;
+            let mut bytes = self.bytes_needed(jobs[start].1);
+            while end < jobs.len() && bytes + self.bytes_needed(jobs[end].1) <= cap {
+                bytes += self.bytes_needed(jobs[end].1);
+                end += 1;
+            }
+            let group: Vec<&SolveRequest> = jobs[start..end].iter().map(|(_, r)| *r).collect();
             let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-            let solved = self.solve_one(request);
+            let solved = self.solve_group(&group);
             let failed = match (pollster::block_on(scope.pop()), solved) {
                 (Some(e), _) => SolveError::Unavailable(format!("GPU validation failed: {e}").replace('\n', " ")),
                 (None, Err(e)) => e,
-                (None, Ok((table, s))) => {
-                    self.tables.insert(*id, table);
-                    stats.push(s);
+                (None, Ok(done)) => {
+                    for ((id, _), (table, s)) in jobs[start..end].iter().zip(done) {
+                        self.tables.insert(*id, table);
+                        stats.push(s);
+                    }
+                    start = end;
                     continue;
                 }
             };
             // A batch fails whole: drop the tables it made.
-            for (done, _) in &jobs[..k] {
+            for (done, _) in &jobs[..start] {
                 self.tables.remove(done);
             }
             return Err(failed);
