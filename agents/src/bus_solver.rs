@@ -20,11 +20,12 @@ pub struct BusSolver<'a> {
     pub counts: ExchangeCounts,
 }
 
-/// Batches sent to the solver and what came back: `sent` is always the sum
-/// of the other four.
+/// Batches delivered to the solver and what came back: `sent` is always the
+/// sum of the other four. (A batch no server took in, before the solver is up
+/// or while it restarts, is sent again and not counted.)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ExchangeCounts {
-    /// Batches sent (each resend counts again).
+    /// Batches a solver took in (each resend counts again).
     pub sent: u64,
     /// Answered with results.
     pub answered: u64,
@@ -41,6 +42,8 @@ enum Answer {
     Results(Vec<SolveResultMsg>),
     /// Busy: send again after this long.
     Busy(Duration),
+    /// No server took it in (none yet, or none any more): send again.
+    NotDelivered,
     /// No answer: the solver is gone, or took longer than the timeout.
     None,
 }
@@ -64,8 +67,14 @@ impl<'a> BusSolver<'a> {
             .loan_slice_uninit(batch.len())
             .map_err(|e| unavailable(&e))?;
         let pending = request.write_from_slice(batch).send().map_err(|e| unavailable(&e))?;
+        if pending.number_of_server_connections() == 0 {
+            return Ok(Answer::NotDelivered);
+        }
         let sent = Instant::now();
         while self.bus.wait(Duration::from_millis(1)) {
+            // Checked before receiving: a server answers, then lets go of the
+            // request, so an answer may be waiting once it has let go.
+            let gone = !pending.is_connected();
             if let Some(response) = pending.receive().map_err(|e| unavailable(&e))? {
                 let answers = response.payload();
                 if let Some(busy) = answers.iter().find(|a| a.status == SolveResultMsg::BUSY) {
@@ -73,7 +82,6 @@ impl<'a> BusSolver<'a> {
                 }
                 return Ok(Answer::Results(answers.to_vec()));
             }
-            let gone = pending.number_of_server_connections() == 0 || !pending.is_connected();
             if gone || sent.elapsed() > self.timeout {
                 return Ok(Answer::None);
             }
@@ -88,10 +96,19 @@ impl SolveService for BusSolver<'_> {
         for chunk in requests.chunks(MAX_BATCH) {
             let batch = chunk.iter().map(encode).collect::<Result<Vec<_>, _>>()?;
             let answers = loop {
-                self.counts.sent += 1;
-                let answer = self.exchange(&batch).inspect_err(|_| self.counts.errors += 1)?;
+                let answer = self.exchange(&batch).inspect_err(|_| {
+                    self.counts.sent += 1;
+                    self.counts.errors += 1;
+                })?;
+                if !matches!(answer, Answer::NotDelivered) {
+                    self.counts.sent += 1;
+                }
                 let pause = match answer {
                     Answer::Results(answers) => break answers,
+                    Answer::NotDelivered => {
+                        self.bus.cleanup_dead_nodes();
+                        Duration::from_millis(20)
+                    }
                     Answer::Busy(retry) => {
                         self.counts.busy += 1;
                         retry

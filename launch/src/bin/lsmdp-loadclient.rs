@@ -100,7 +100,9 @@ fn run(args: &Args) -> Result<ClientReport, Box<dyn std::error::Error>> {
     let bus = Bus::join(&args.prefix, &format!("loadclient-{}", args.client))?;
     let started = Instant::now();
     let mut timed = Timed {
-        solver: BusSolver::new(&bus, Duration::from_secs(600))?,
+        // Longer than any one batch of the small world takes; a batch lost on
+        // the way is then counted unanswered and sent again, not waited on.
+        solver: BusSolver::new(&bus, Duration::from_secs(30))?,
         started,
         until: args.duration_ms.map(|ms| started + Duration::from_millis(ms)),
         batches_left: args.batches,
