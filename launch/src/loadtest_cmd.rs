@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
+use agents::args::PlannerArgs;
 use anyhow::{Context, bail};
 use bus_schemas::{Bus, Command, Role, SCHEMA_VERSION, SolverStatsMsg, Sub, send};
 use serde::Deserialize;
@@ -217,17 +218,22 @@ fn start_solver(
     bus: &Bus,
 ) -> anyhow::Result<OwnSolver> {
     let log = work.join("solver.log");
+    let planner = PlannerArgs {
+        backend: args.backend,
+        threads: args.threads,
+        ..PlannerArgs::default()
+    };
     let mut command = Process::new(bin_dir.join("lsmdp-solver"));
-    command.args(["--prefix", prefix, "--threads", &args.threads.to_string()]);
-    command.args(["--backend", backend_name(args.backend)]);
+    command.args(["--prefix", prefix]).args(planner.solver_args());
     command.args(["--queue-capacity", &args.queue_capacity.to_string()]);
     if let Some(layout) = &args.layout.layout {
         command.arg("--layout").arg(layout);
     }
+    let output = File::create(&log).with_context(|| format!("{}: cannot create", log.display()))?;
     let mut child = command
         .stdin(Stdio::null())
-        .stdout(File::create(&log)?)
-        .stderr(File::create(&log).and_then(|_| File::options().append(true).open(&log))?)
+        .stdout(output.try_clone()?)
+        .stderr(output)
         .spawn()
         .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-solver").display()))?;
     let started = Instant::now();
@@ -251,14 +257,6 @@ fn start_solver(
             let _ = child.kill();
             bail!("the solver did not get ready; see {}", log.display());
         }
-    }
-}
-
-fn backend_name(choice: BackendChoice) -> &'static str {
-    match choice {
-        BackendChoice::Auto => "auto",
-        BackendChoice::Cpu => "cpu",
-        BackendChoice::Wgpu => "wgpu",
     }
 }
 
