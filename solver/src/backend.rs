@@ -15,8 +15,9 @@ pub enum SolveError {
     /// A request that makes no sense (robot, weights, states, tolerances).
     #[error("invalid solve request: {0}")]
     Invalid(String),
-    /// The tables a request needs would not fit the device's memory.
-    #[error("out of device memory: {0}")]
+    /// The tables and scratch a request needs would not fit the backend's
+    /// memory (host memory for the CPU, device memory for a GPU).
+    #[error("out of memory: {0}")]
     OutOfMemory(String),
     /// No solver answered (a remote solver is down or unreachable).
     #[error("the solver is unavailable: {0}")]
@@ -26,10 +27,46 @@ pub enum SolveError {
 /// How a backend's solve went.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveStats {
-    /// Sweeps run.
+    /// Plain Bellman sweeps run (every state, every action).
     pub sweeps: u32,
-    /// `max|ΔV|` of the last sweep.
+    /// Evaluation sweeps run between them (every state, its greedy action only).
+    pub evaluations: u32,
+    /// `max|ΔV|` of the last plain sweep.
     pub residual: f32,
+}
+
+impl SolveStats {
+    /// Before the first sweep.
+    pub const START: SolveStats = SolveStats {
+        sweeps: 0,
+        evaluations: 0,
+        residual: f32::INFINITY,
+    };
+}
+
+/// Evaluation sweeps after each plain sweep that has not converged: modified
+/// policy iteration (DESIGN.md §5 allows any method that reaches the same
+/// fixed point and stops only on a plain sweep). A plain sweep backs up all
+/// five own actions and records the greedy one; an evaluation sweep backs up
+/// only that action, a fifth of the work, and the values still contract by
+/// γ. Every backend runs exactly this schedule, so their tables stay equal:
+///
+/// `plain, (evaluation × k, plain)*`, ending on the first plain sweep whose
+/// `max|ΔV| < tol`, or on the `max_sweeps`-th plain sweep.
+///
+/// A request with `tol = 0` can never converge: it asks for exactly
+/// `max_sweeps` plain sweeps (benchmarks, checks against a reference), and
+/// gets them with no evaluations between.
+pub fn evaluations_between_sweeps(request: &SolveRequest) -> u32 {
+    if request.tol > 0.0 { EVALUATIONS } else { 0 }
+}
+
+/// `k` of [`evaluations_between_sweeps`], measured (see ARCHITECTURE.md, Numerics).
+const EVALUATIONS: u32 = 16;
+
+/// Whether a solve is over after a plain sweep.
+pub fn finished(request: &SolveRequest, stats: &SolveStats) -> bool {
+    stats.residual < request.tol || stats.sweeps >= request.max_sweeps
 }
 
 /// Value iteration on some hardware. Tables live in the backend (host memory
@@ -65,7 +102,8 @@ pub trait Backend {
     /// Frees table `id`.
     fn remove(&mut self, id: TableId);
 
-    /// State backups done so far (one state, all 25 joint actions), for benchmarks.
+    /// State backups done so far, for benchmarks, in full backups (one state,
+    /// all 25 joint actions): an evaluation backup (5 joint actions) counts a fifth.
     fn backups(&self) -> u64;
 
     /// The layout's precomputed model (its valid states, its rewards).

@@ -14,6 +14,9 @@
 //! sum drifts to about 1.3e-6 of the value scale over a solve). `exp` is
 //! written out too ([`exp_nonpositive`]), since libm's and a GPU's differ.
 
+use std::ops::{Add, Mul, Neg, Sub};
+
+use rayon::prelude::*;
 use world::{DistanceTables, Goal, Layout, successor_indices};
 
 use crate::request::SolveRequest;
@@ -45,6 +48,7 @@ impl Model {
                 .collect()
         });
         let valid = (0..layout.num_states())
+            .into_par_iter()
             .filter(|&s| layout.is_valid(&layout.state(s)))
             .collect();
         Model {
@@ -127,8 +131,43 @@ pub fn mix<'a>(terms: impl IntoIterator<Item = (f32, &'a [f32])>) -> [f32; 5] {
     acc
 }
 
-/// `Q(s, ·)` of the planning `robot` from the successors of `s`, `U` at any
-/// state, and the other robot's action distribution `psi` at `s`.
+/// The f32 arithmetic of a backup, on one state (`f32`) or on several side
+/// by side (`crate::lanes::Lanes`, which the CPU backend's sweeps use): the
+/// backup is written once, generically, so both compute the same bits.
+pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self> {
+    /// `x` in every lane.
+    fn splat(x: f32) -> Self;
+    /// The value with its low 12 mantissa bits cleared (the high half of [`split`]).
+    fn high_bits(self) -> Self;
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn splat(x: f32) -> f32 {
+        x
+    }
+    #[inline(always)]
+    fn high_bits(self) -> f32 {
+        f32::from_bits(self.to_bits() & 0xffff_f000)
+    }
+}
+
+/// `Σ_j ψ_j` exactly, as `(mass, mass_err)`: shared by the five actions' Q.
+#[inline(always)]
+pub fn opponent_mass<T: Real>(psi: &[T; 5]) -> (T, T) {
+    let (mut mass, mut mass_err) = (T::splat(0.0), T::splat(0.0));
+    for &p in psi {
+        let (sum, err) = two_sum(mass, p);
+        mass = sum;
+        mass_err = mass_err + err;
+    }
+    (mass, mass_err)
+}
+
+/// `Q(s, a_i)` of one action of the planning robot, from `outcomes[a_j]`,
+/// the `U` at the one or two successors of `(a_i, a_j)` (the same state
+/// twice when there is one), the other robot's distribution `psi`, its exact
+/// mass, and the action's cost.
 ///
 /// Written so that f32 operations alone give the accuracy of f64
 /// accumulation (WGSL has no f64, and the GPU kernels repeat this function
@@ -139,50 +178,55 @@ pub fn mix<'a>(terms: impl IntoIterator<Item = (f32, &'a [f32])>) -> [f32; 5] {
 ///
 /// the large first term is formed exactly ([`two_sum`], [`two_product`]), and
 /// the second sums small differences, whose roundings are small too.
+#[inline(always)]
+pub fn q_value<T: Real>(outcomes: &[[T; 2]; 5], psi: &[T; 5], mass: (T, T), cost: T) -> T {
+    let r = expected(outcomes[0]).0;
+    let mut small = T::splat(0.0);
+    for (&pair, &p) in outcomes.iter().zip(psi) {
+        let (m, m_err) = expected(pair);
+        small = small + (p * (m - r) + p * m_err);
+    }
+    let (t, t_err) = two_product(r, mass.0);
+    let (q, q_err) = two_sum(t, -cost);
+    q + (q_err + (t_err + (r * mass.1 + small)))
+}
+
+/// `m + m_err`, the mean `U` of a joint action's one or two outcomes,
+/// exactly. (With one outcome, `u + u` is exact and so is its half: `m = u`,
+/// `m_err = 0`.)
+#[inline(always)]
+fn expected<T: Real>([u1, u2]: [T; 2]) -> (T, T) {
+    let (sum, err) = two_sum(u1, u2);
+    (T::splat(0.5) * sum, T::splat(0.5) * err)
+}
+
+/// `Q(s, ·)` of the planning `robot` from the successors of `s`, `U` at any
+/// state, and the other robot's action distribution `psi` at `s`: [`q_value`]
+/// for each action.
 #[inline]
 pub fn q_values(succ: &Successors, robot: u8, u: impl Fn(u32) -> f32, psi: &[f32; 5], move_cost: f32) -> [f32; 5] {
-    // Σ_j ψ_j exactly, as mass + mass_err.
-    let (mut mass, mut mass_err) = (0.0f32, 0.0f32);
-    for &p in psi {
-        let (sum, err) = two_sum(mass, p);
-        mass = sum;
-        mass_err += err;
-    }
-    // m(a_i, a_j) exactly, as m + m_err: the mean U of the one or two outcomes.
-    let expected = |a_i: usize, a_j: usize| {
-        let [s1, s2] = if robot == 0 {
-            succ[a_i * 5 + a_j]
-        } else {
-            succ[a_j * 5 + a_i]
-        };
-        if s1 == s2 {
-            (u(s1), 0.0)
-        } else {
-            let (sum, err) = two_sum(u(s1), u(s2));
-            (0.5 * sum, 0.5 * err)
+    let mass = opponent_mass(psi);
+    let mut q = [0.0; 5];
+    for (a_i, q) in q.iter_mut().enumerate() {
+        let mut outcomes = [[0.0; 2]; 5];
+        for (a_j, pair) in outcomes.iter_mut().enumerate() {
+            let [s1, s2] = if robot == 0 {
+                succ[a_i * 5 + a_j]
+            } else {
+                succ[a_j * 5 + a_i]
+            };
+            *pair = [u(s1), u(s2)];
         }
-    };
-    let r: [f32; 5] = std::array::from_fn(|a_i| expected(a_i, 0).0);
-    // a_j outer, so the five sums run side by side.
-    let mut small = [0.0f32; 5];
-    for (a_j, &p) in psi.iter().enumerate() {
-        for a_i in 0..5 {
-            let (m, m_err) = expected(a_i, a_j);
-            small[a_i] += p * (m - r[a_i]) + p * m_err;
-        }
+        *q = q_value(&outcomes, psi, mass, action_cost(a_i, move_cost));
     }
-    std::array::from_fn(|a_i| {
-        let (t, t_err) = two_product(r[a_i], mass);
-        let (q, q_err) = two_sum(t, -action_cost(a_i, move_cost));
-        q + (q_err + (t_err + (r[a_i] * mass_err + small[a_i])))
-    })
+    q
 }
 
 /// `p + e = a · b` exactly, `p` the rounded product (Dekker's TwoProduct,
 /// the factors split by masking their low 12 mantissa bits: every partial
 /// product is exact, so fusing any of them changes nothing).
-#[inline]
-fn two_product(a: f32, b: f32) -> (f32, f32) {
+#[inline(always)]
+fn two_product<T: Real>(a: T, b: T) -> (T, T) {
     let p = a * b;
     let (a_hi, a_lo) = split(a);
     let (b_hi, b_lo) = split(b);
@@ -190,19 +234,30 @@ fn two_product(a: f32, b: f32) -> (f32, f32) {
 }
 
 /// `a = hi + lo` with at most 12 significant bits in each.
-#[inline]
-fn split(a: f32) -> (f32, f32) {
-    let hi = f32::from_bits(a.to_bits() & 0xffff_f000);
+#[inline(always)]
+fn split<T: Real>(a: T) -> (T, T) {
+    let hi = a.high_bits();
     (hi, a - hi)
 }
 
 /// `s + e = a + b` exactly, `s` the rounded sum (Knuth's TwoSum: additions
 /// only, so no compiler can fuse it into something else).
-#[inline]
-fn two_sum(a: f32, b: f32) -> (f32, f32) {
+#[inline(always)]
+fn two_sum<T: Real>(a: T, b: T) -> (T, T) {
     let s = a + b;
     let b_virtual = s - a;
     (s, (a - (s - b_virtual)) + (b - b_virtual))
+}
+
+/// The greedy action of `q`: the best, the lowest index among ties.
+pub fn argmax(q: &[f32; 5]) -> usize {
+    let mut best = 0;
+    for a in 1..5 {
+        if q[a] > q[best] {
+            best = a;
+        }
+    }
+    best
 }
 
 /// `max_a Q(s, a)`.

@@ -1,22 +1,29 @@
-//! The CPU backend: Jacobi value iteration over the valid states, in parallel
-//! chunks on a rayon pool. Each state's new value depends only on the previous
-//! sweep's values, so the result is bit-identical whatever the thread count.
-//! Next states are computed from the state index ([`Model::successors`]); no
-//! transition table exists.
+//! The CPU backend: modified policy iteration (the schedule of
+//! [`evaluations_between_sweeps`]) over the valid states, [`LANES`] states at
+//! a time, in parallel chunks on a rayon pool. Every sweep is Jacobi: a
+//! state's new value depends only on the previous sweep's `U`, so the result
+//! is bit-identical whatever the thread count. Next states come from each
+//! state's move code ([`crate::moves`]), read once per layout.
+//!
+//! Memory is bounded: a batch runs in groups whose scratch fits beside the
+//! tables held, within the backend's limit (by default the memory the
+//! machine has available), and a solve that cannot fit even alone is
+//! refused with one line naming the sizes.
 
 use std::collections::HashMap;
 
 use rayon::prelude::*;
 use world::Layout;
 
-use crate::backend::{Backend, SolveError, SolveStats};
-use crate::bellman::{Model, Successors, UNIFORM, boltzmann, max_q, mix, q_values};
+use crate::backend::{Backend, SolveError, SolveStats, evaluations_between_sweeps, finished};
+use crate::bellman::{Model, Real, UNIFORM, boltzmann, mix, opponent_mass, q_value};
+use crate::lanes::{LANES, Lanes, Words};
+use crate::moves::{FixedMoves, Greedy, LaneMoves, MoveDeltas, encode_all};
 use crate::request::{Opponent, SolveRequest, TableId};
-use crate::reward::GAMMA;
+use crate::reward::{GAMMA, action_cost};
 
-/// States per parallel work item: their successors are computed once and
-/// shared by every solve of the batch.
-const CHUNK: usize = 1024;
+/// States per parallel work item.
+const CHUNK: usize = 64 * LANES;
 
 /// A solved table: the values and the Boltzmann policy, one entry per valid
 /// state (in [`Model::valid`] order).
@@ -29,46 +36,92 @@ struct Table {
 /// Value iteration on the host's cores.
 pub struct CpuBackend {
     model: Model,
-    /// `position[s]`: where dense state `s` is in the valid list (`u32::MAX` if invalid).
-    position: Vec<u32>,
+    deltas: MoveDeltas,
+    /// The valid states, padded to whole lanes with copies of the last.
+    states: Vec<u32>,
+    /// Their move codes, padded alike.
+    codes: Vec<u32>,
+    /// Where each chunk's states begin in the dense index (the first at 0),
+    /// so a sweep can hand each chunk its own part of the dense `U` it writes.
+    chunk_starts: Vec<usize>,
     tables: HashMap<TableId, Table>,
     pool: rayon::ThreadPool,
-    backups: u64,
+    memory_limit: Option<u64>,
+    /// Joint actions backed up so far (25 per full state backup).
+    joint_actions: u64,
 }
 
-/// One solve of a batch while it runs.
+/// The two kinds of sweep of modified policy iteration.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Sweep {
+    /// Every own action; the greedy one is recorded.
+    Plain,
+    /// The recorded action only.
+    Evaluation,
+}
+
+/// One solve of a batch while it runs. Per-state arrays are padded like
+/// [`CpuBackend::states`].
 struct Job<'a> {
     request: &'a SolveRequest,
-    /// Index into the batch's distinct opponent distributions.
-    opponent: usize,
-    values: Vec<f32>,
-    /// `R̂` at every valid state, computed once per solve.
+    /// `ψ̄` by action then state (five runs of padded length), or `None` for uniform.
+    psi: Option<&'a [f32]>,
+    /// `R̂` at every state.
     rewards: Vec<f32>,
-    /// `U = R̂ + γ V`, dense (successors are looked up by state index).
+    values: Vec<f32>,
+    /// The greedy action of the last plain sweep, packed with its clash bits.
+    greedy: Vec<Greedy>,
+    /// Its offset in the dense index.
+    own: Vec<u32>,
+    /// `U = R̂ + γ V`, dense (successors are looked up by state index): the
+    /// sweep reads `u` and writes `u_next`, then they swap.
     u: Vec<f32>,
+    u_next: Vec<f32>,
     stats: SolveStats,
-    done: bool,
+    joint_actions: u64,
 }
 
 impl CpuBackend {
-    /// A backend for `layout` on `threads` threads (0: one per core).
+    /// A backend for `layout` on `threads` threads (0: one per core), whose
+    /// memory limit is what the machine has available.
     pub fn new(layout: &Layout, threads: usize) -> Result<CpuBackend, SolveError> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .map_err(|e| SolveError::Invalid(format!("cannot start {threads} threads: {e}")))?;
-        let model = Model::new(layout);
-        let mut position = vec![u32::MAX; layout.num_states() as usize];
-        for (i, &s) in model.valid().iter().enumerate() {
-            position[s as usize] = i as u32;
-        }
+        let (model, codes) = pool.install(|| {
+            let model = Model::new(layout);
+            let codes = encode_all(layout, model.valid());
+            (model, codes)
+        });
+        let padded = model.valid().len().div_ceil(LANES) * LANES;
+        let pad = |v: &[u32]| -> Vec<u32> {
+            let mut out = v.to_vec();
+            out.resize(padded, v.last().copied().unwrap_or(0));
+            out
+        };
+        let states = pad(model.valid());
+        let codes = pad(&codes);
+        let chunk_starts = (0..padded.div_ceil(CHUNK))
+            .map(|c| if c == 0 { 0 } else { states[c * CHUNK] as usize })
+            .collect();
         Ok(CpuBackend {
+            deltas: MoveDeltas::new(layout),
             model,
-            position,
+            states,
+            codes,
+            chunk_starts,
             tables: HashMap::new(),
             pool,
-            backups: 0,
+            memory_limit: available_memory(),
+            joint_actions: 0,
         })
+    }
+
+    /// Sets the memory the backend may hold (tables, scratch and the
+    /// layout's data); `None` for no limit.
+    pub fn set_memory_limit(&mut self, bytes: Option<u64>) {
+        self.memory_limit = bytes;
     }
 
     /// Threads in the pool.
@@ -76,46 +129,444 @@ impl CpuBackend {
         self.pool.current_num_threads()
     }
 
+    /// Bytes held: the layout's data and every table.
+    pub fn memory_in_use(&self) -> u64 {
+        let layout = 4 * (self.model.valid().len() + self.states.len() + self.codes.len());
+        let tables: usize = self
+            .tables
+            .values()
+            .map(|t| 4 * (t.values.len() + t.policy.len()))
+            .sum();
+        (layout + tables + 8 * self.chunk_starts.len()) as u64
+    }
+
     fn table(&self, id: TableId) -> Result<&Table, SolveError> {
         self.tables.get(&id).ok_or(SolveError::UnknownTable(id.0))
     }
 
-    /// `ψ̄` at every valid state (five per state), or `None` for uniform.
+    /// Bytes one solve allocates: its scratch and its table.
+    fn job_bytes(&self) -> u64 {
+        let (n, padded) = (self.model.valid().len() as u64, self.states.len() as u64);
+        let dense = u64::from(self.model.layout().num_states());
+        // rewards, values, greedy actions and their offsets; two dense U; the policy it keeps.
+        13 * padded + 8 * dense + 20 * n
+    }
+
+    /// Bytes one opponent mixture takes.
+    fn mixture_bytes(&self) -> u64 {
+        20 * self.states.len() as u64
+    }
+
+    /// The longest run of `jobs` from the first that fits the memory limit
+    /// beside what is held, or the one line saying why not even one fits.
+    fn group(&self, jobs: &[(TableId, &SolveRequest)]) -> Result<usize, SolveError> {
+        let Some(limit) = self.memory_limit else {
+            return Ok(jobs.len());
+        };
+        let held = self.memory_in_use();
+        let mut mixtures: Vec<&Opponent> = Vec::new();
+        let mut bytes = 0;
+        for (k, (_, r)) in jobs.iter().enumerate() {
+            let mut need = self.job_bytes();
+            if r.opponent != Opponent::Uniform && !mixtures.contains(&&r.opponent) {
+                need += self.mixture_bytes();
+            }
+            if held + bytes + need > limit {
+                if k > 0 {
+                    return Ok(k);
+                }
+                return Err(SolveError::OutOfMemory(format!(
+                    "a solve needs {} MiB of host memory; {} MiB are held by {} tables and the layout, of a {} MiB limit",
+                    mib(need),
+                    mib(held),
+                    self.tables.len(),
+                    mib(limit)
+                )));
+            }
+            bytes += need;
+            if r.opponent != Opponent::Uniform && !mixtures.contains(&&r.opponent) {
+                mixtures.push(&r.opponent);
+            }
+        }
+        Ok(jobs.len())
+    }
+
+    /// `ψ̄` at every state by action then state, or `None` for uniform.
     fn mixture(&self, opponent: &Opponent) -> Option<Vec<f32>> {
         let Opponent::Mixture(parts) = opponent else {
             return None;
         };
         let tables: Vec<(f32, &Table)> = parts.iter().map(|(w, id)| (*w, &self.tables[id])).collect();
-        let n = self.model.valid().len();
-        let mut psi = vec![0.0f32; n * 5];
-        psi.par_chunks_mut(5)
+        let (n, padded) = (self.model.valid().len(), self.states.len());
+        let mut psi = vec![0.0f32; 5 * padded];
+        let (first, rest) = psi.split_at_mut(padded);
+        let (second, rest) = rest.split_at_mut(padded);
+        let (third, rest) = rest.split_at_mut(padded);
+        let (fourth, fifth) = rest.split_at_mut(padded);
+        (first, second, third, fourth, fifth)
+            .into_par_iter()
             .enumerate()
-            .for_each(|(pos, out)| out.copy_from_slice(&mix_at(&tables, pos)));
+            .for_each(|(pos, (a0, a1, a2, a3, a4))| {
+                let p = mix_at(&tables, pos.min(n - 1));
+                [*a0, *a1, *a2, *a3, *a4] = p;
+            });
         Some(psi)
     }
 
-    /// `R̂` of `reward` at every valid state.
+    /// `R̂` of `reward` at every state.
     fn rewards(&self, reward: &[f32; 6]) -> Vec<f32> {
-        self.model
-            .valid()
+        self.states
             .par_iter()
             .map(|&s| self.model.state_reward(reward, s))
             .collect()
     }
 
-    /// Fills `u = R̂ + γ V` at every valid dense index.
-    fn fill_u(&self, job: &mut Job) {
-        let position = &self.position;
-        let (rewards, values) = (&job.rewards, &job.values);
-        job.u.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
-            for (k, slot) in out.iter_mut().enumerate() {
-                let pos = position[c * CHUNK + k];
-                if pos != u32::MAX {
-                    *slot = rewards[pos as usize] + GAMMA * values[pos as usize];
+    /// A job's starting buffers.
+    fn job<'a>(&self, request: &'a SolveRequest, psi: Option<&'a [f32]>) -> Job<'a> {
+        let padded = self.states.len();
+        let mut values = match request.warm_start {
+            Some(id) => self.tables[&id].values.clone(),
+            None => vec![0.0; padded],
+        };
+        values.resize(padded, values.last().copied().unwrap_or(0.0));
+        let dense = self.model.layout().num_states() as usize;
+        let rewards = self.rewards(&request.reward);
+        let mut u = vec![0.0f32; dense];
+        split_dense(&mut u, &self.chunk_starts)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(c, part)| {
+                let base = self.chunk_starts[c];
+                for p in c * CHUNK..((c + 1) * CHUNK).min(padded) {
+                    part[self.states[p] as usize - base] = rewards[p] + GAMMA * values[p];
                 }
+            });
+        Job {
+            request,
+            psi,
+            rewards,
+            values,
+            greedy: vec![0; padded],
+            own: vec![0; padded],
+            u,
+            u_next: vec![0.0; dense],
+            stats: SolveStats::START,
+            joint_actions: 0,
+        }
+    }
+
+    /// Runs one solve to its end: plain sweeps, evaluations between.
+    fn solve_job(&self, job: &mut Job) {
+        let evaluations = evaluations_between_sweeps(job.request);
+        loop {
+            job.stats.residual = self.sweep(job, Sweep::Plain);
+            job.stats.sweeps += 1;
+            if finished(job.request, &job.stats) {
+                break;
+            }
+            for _ in 0..evaluations {
+                self.sweep(job, Sweep::Evaluation);
+                job.stats.evaluations += 1;
+            }
+        }
+    }
+
+    /// One Jacobi sweep of `job`: new values from `u`, and the `U` of the
+    /// new values into `u_next`, chunk by chunk. Returns `max|ΔV|`.
+    fn sweep(&self, job: &mut Job, kind: Sweep) -> f32 {
+        let parts = split_dense(&mut job.u_next, &self.chunk_starts);
+        let chunk = ChunkSweep {
+            backend: self,
+            request: job.request,
+            psi: job.psi,
+            rewards: &job.rewards,
+            u: &job.u,
+            kind,
+        };
+        let residual = job
+            .values
+            .par_chunks_mut(CHUNK)
+            .zip(job.greedy.par_chunks_mut(CHUNK))
+            .zip(job.own.par_chunks_mut(CHUNK))
+            .zip(parts)
+            .enumerate()
+            .map(|(c, (((values, greedy), own), next))| {
+                chunk.run(
+                    c,
+                    ChunkParts {
+                        values,
+                        greedy,
+                        own,
+                        next,
+                    },
+                )
+            })
+            .reduce(|| 0.0, f32::max);
+        std::mem::swap(&mut job.u, &mut job.u_next);
+        let per_state = if kind == Sweep::Plain { 25 } else { 5 };
+        job.joint_actions += per_state * self.model.valid().len() as u64;
+        residual
+    }
+
+    /// The Boltzmann policy of a job's current `U`, five per valid state.
+    fn policy_pass(&self, job: &mut Job) -> Vec<f32> {
+        let padded = self.states.len();
+        let mut policy = vec![0f32; 5 * padded];
+        let (request, psi, u) = (job.request, job.psi, &job.u);
+        policy.par_chunks_mut(5 * LANES).enumerate().for_each(|(b, out)| {
+            let p = b * LANES;
+            let s: &Words = self.states[p..p + LANES].try_into().expect("whole lanes");
+            let codes: &Words = self.codes[p..p + LANES].try_into().expect("whole lanes");
+            let moves = LaneMoves::new(&self.deltas, s, codes);
+            let psi = lanes_of_psi(psi, padded, p);
+            let q = plain_q(request, &moves, u, &psi);
+            for (k, row) in out.chunks_exact_mut(5).enumerate() {
+                row.copy_from_slice(&boltzmann(&q.map(|q| q.0[k])));
             }
         });
+        policy.truncate(5 * self.model.valid().len());
+        job.joint_actions += 25 * self.model.valid().len() as u64;
+        policy
     }
+
+    /// Solves a group that fits in memory; returns each job's table and stats.
+    fn solve_group(&self, group: &[(TableId, &SolveRequest)]) -> Vec<(Table, SolveStats, u64)> {
+        let n = self.model.valid().len();
+        self.pool.install(|| {
+            // The group's distinct opponent models, each mixed once.
+            let mut opponents: Vec<&Opponent> = Vec::new();
+            for (_, r) in group {
+                if !opponents.contains(&&r.opponent) {
+                    opponents.push(&r.opponent);
+                }
+            }
+            let mixtures: Vec<Option<Vec<f32>>> = opponents.iter().map(|o| self.mixture(o)).collect();
+            let mut jobs: Vec<Job> = group
+                .iter()
+                .map(|(_, r)| {
+                    let k = opponents.iter().position(|o| **o == r.opponent).expect("listed");
+                    self.job(r, mixtures[k].as_deref())
+                })
+                .collect();
+            jobs.par_iter_mut()
+                .map(|job| {
+                    self.solve_job(job);
+                    let policy = self.policy_pass(job);
+                    let mut values = std::mem::take(&mut job.values);
+                    values.truncate(n);
+                    (Table { values, policy }, job.stats, job.joint_actions)
+                })
+                .collect()
+        })
+    }
+}
+
+/// What a sweep of one chunk of states reads.
+struct ChunkSweep<'a> {
+    backend: &'a CpuBackend,
+    request: &'a SolveRequest,
+    psi: Option<&'a [f32]>,
+    rewards: &'a [f32],
+    u: &'a [f32],
+    kind: Sweep,
+}
+
+/// What a sweep of one chunk writes: its part of each per-state array, and
+/// its part of the dense `U` of the new values.
+struct ChunkParts<'a> {
+    values: &'a mut [f32],
+    greedy: &'a mut [Greedy],
+    own: &'a mut [u32],
+    next: &'a mut [f32],
+}
+
+impl ChunkSweep<'_> {
+    /// Sweeps chunk `c`. Returns its `max|ΔV|`.
+    fn run(&self, c: usize, parts: ChunkParts) -> f32 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512, checked just above.
+            #[allow(unsafe_code)]
+            return unsafe { self.run_avx512(c, parts) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            return unsafe { self.run_avx2(c, parts) };
+        }
+        self.run_any(c, parts)
+    }
+
+    /// [`ChunkSweep::run`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn run_avx512(&self, c: usize, parts: ChunkParts) -> f32 {
+        self.run_any(c, parts)
+    }
+
+    /// [`ChunkSweep::run`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&self, c: usize, parts: ChunkParts) -> f32 {
+        self.run_any(c, parts)
+    }
+
+    #[inline(always)]
+    fn run_any(&self, c: usize, parts: ChunkParts) -> f32 {
+        let backend = self.backend;
+        let padded = backend.states.len();
+        let base = backend.chunk_starts[c];
+        let mut residual = Lanes::splat(0.0);
+        let blocks = parts
+            .values
+            .chunks_exact_mut(LANES)
+            .zip(parts.greedy.chunks_exact_mut(LANES))
+            .zip(parts.own.chunks_exact_mut(LANES));
+        for (b, ((values, greedy), own)) in blocks.enumerate() {
+            let p = c * CHUNK + b * LANES;
+            let s: &Words = backend.states[p..p + LANES].try_into().expect("whole lanes");
+            let codes: &Words = backend.codes[p..p + LANES].try_into().expect("whole lanes");
+            let psi = lanes_of_psi(self.psi, padded, p);
+            let greedy: &mut [Greedy; LANES] = greedy.try_into().expect("whole lanes");
+            let own: &mut Words = own.try_into().expect("whole lanes");
+            let v = match self.kind {
+                Sweep::Plain => {
+                    let moves = LaneMoves::new(&backend.deltas, s, codes);
+                    let (v, actions) = plain_backup(self.request, &moves, self.u, &psi);
+                    (*own, *greedy) = moves.greedy(self.request.robot, &actions);
+                    v
+                }
+                Sweep::Evaluation => {
+                    let fixed = FixedMoves::new(&backend.deltas, s, codes, self.request.robot, own, greedy);
+                    evaluation_backup(self.request, &fixed, self.u, &psi)
+                }
+            };
+            let old = Lanes(values.try_into().expect("whole lanes"));
+            residual = residual.max_abs_diff(v, old);
+            values.copy_from_slice(&v.0);
+            for ((&s, &r), &v) in s.iter().zip(&self.rewards[p..p + LANES]).zip(&v.0) {
+                parts.next[s as usize - base] = r + GAMMA * v;
+            }
+        }
+        residual.max_lane()
+    }
+}
+
+/// The plain backup of [`LANES`] states: `Q` of all five own actions.
+#[inline(always)]
+fn plain_q(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lanes; 5]) -> [Lanes; 5] {
+    // U after every joint action that does not clash: `at[a0][a1]`.
+    let mut at = [[Lanes::splat(0.0); 5]; 5];
+    for (a0, row) in at.iter_mut().enumerate() {
+        for (a1, slot) in row.iter_mut().enumerate() {
+            *slot = Lanes::gather(u, &moves.target(a0, a1));
+        }
+    }
+    let mass = opponent_mass(psi);
+    let mut q = [Lanes::splat(0.0); 5];
+    for (a_i, q) in q.iter_mut().enumerate() {
+        let mut outcomes = [[Lanes::splat(0.0); 2]; 5];
+        for (a_j, pair) in outcomes.iter_mut().enumerate() {
+            let (a0, a1) = if request.robot == 0 { (a_i, a_j) } else { (a_j, a_i) };
+            let both = at[a0][a1];
+            *pair = if moves.any_clash(a0, a1) {
+                // A clash: robot 0's move alone, or robot 1's.
+                let clash = moves.clashes(a0, a1);
+                [
+                    Lanes::select(&clash, at[a0][0], both),
+                    Lanes::select(&clash, at[0][a1], both),
+                ]
+            } else {
+                [both, both]
+            };
+        }
+        *q = q_value(&outcomes, psi, mass, Lanes::splat(action_cost(a_i, request.move_cost)));
+    }
+    q
+}
+
+/// A plain sweep's new values, `max_a Q`, and the greedy action (the
+/// lowest index among ties).
+#[inline(always)]
+fn plain_backup(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lanes; 5]) -> (Lanes, [u8; LANES]) {
+    let q = plain_q(request, moves, u, psi);
+    let mut best = q[0];
+    let mut actions = [0; LANES];
+    for (a, q) in q.iter().enumerate().skip(1) {
+        let better = q.gt(best);
+        best = Lanes::select(&better, *q, best);
+        for k in 0..LANES {
+            if better[k] {
+                actions[k] = a as u8;
+            }
+        }
+    }
+    (best, actions)
+}
+
+/// An evaluation sweep's new values: `Q` of the greedy action.
+#[inline(always)]
+fn evaluation_backup(request: &SolveRequest, fixed: &FixedMoves, u: &[f32], psi: &[Lanes; 5]) -> Lanes {
+    let alone = Lanes::gather(u, &fixed.alone());
+    let mut outcomes = [[alone; 2]; 5];
+    for (a_j, pair) in outcomes.iter_mut().enumerate().skip(1) {
+        let both = Lanes::gather(u, &fixed.target(a_j));
+        let clash = fixed.clashes(a_j);
+        *pair = if clash.contains(&true) {
+            // A clash: the own move alone, or the other's; robot 0's first.
+            let other = Lanes::gather(u, &fixed.other_alone(a_j));
+            let (first, second) = if request.robot == 0 {
+                (alone, other)
+            } else {
+                (other, alone)
+            };
+            [Lanes::select(&clash, first, both), Lanes::select(&clash, second, both)]
+        } else {
+            [both, both]
+        };
+    }
+    let cost = Lanes(fixed.actions().map(|a| action_cost(a, request.move_cost)));
+    q_value(&outcomes, psi, opponent_mass(psi), cost)
+}
+
+/// `ψ̄` at the [`LANES`] states from position `p`.
+#[inline(always)]
+fn lanes_of_psi(psi: Option<&[f32]>, padded: usize, p: usize) -> [Lanes; 5] {
+    match psi {
+        None => UNIFORM.map(Lanes::splat),
+        Some(t) => std::array::from_fn(|a| Lanes(t[a * padded + p..a * padded + p + LANES].try_into().expect("lanes"))),
+    }
+}
+
+/// `u` cut at each chunk's first dense state: chunk `c` writes only its own part.
+fn split_dense<'a>(mut u: &'a mut [f32], starts: &[usize]) -> Vec<&'a mut [f32]> {
+    let mut parts = Vec::with_capacity(starts.len());
+    for w in starts.windows(2) {
+        let (head, tail) = u.split_at_mut(w[1] - w[0]);
+        parts.push(head);
+        u = tail;
+    }
+    parts.push(u);
+    parts
+}
+
+/// `Σ_h w_h ψ_h(·|s)` at valid position `pos`, summed in the mixture's order.
+fn mix_at(tables: &[(f32, &Table)], pos: usize) -> [f32; 5] {
+    mix(tables.iter().map(|(w, t)| (*w, &t.policy[pos * 5..pos * 5 + 5])))
+}
+
+/// Mebibytes, for messages.
+pub(crate) fn mib(bytes: u64) -> String {
+    format!("{:.1}", bytes as f64 / f64::from(1 << 20))
+}
+
+/// The memory this machine has available now (Linux's `MemAvailable`), if known.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib << 10)
 }
 
 /// Checks a request against a layout's model and the tables a backend holds.
@@ -157,76 +608,6 @@ pub(crate) fn check_request(r: &SolveRequest, model: &Model, held: impl Fn(Table
     Ok(())
 }
 
-/// New values of one chunk of valid states for every active job, job-major.
-struct ChunkOut {
-    len: usize,
-    values: Vec<f32>,
-}
-
-impl CpuBackend {
-    /// One Jacobi sweep of every active job, chunk by chunk: each chunk's
-    /// successors are computed once and serve all jobs.
-    fn backup_chunks(&self, jobs: &[&mut Job], psi: &[Option<Vec<f32>>]) -> Vec<ChunkOut> {
-        let model = &self.model;
-        model
-            .valid()
-            .par_chunks(CHUNK)
-            .enumerate()
-            .map(|(c, states)| {
-                let succ: Vec<Successors> = states.iter().map(|&s| model.successors(s)).collect();
-                let mut values = Vec::with_capacity(jobs.len() * states.len());
-                for job in jobs {
-                    let (u, psi) = (&job.u, &psi[job.opponent]);
-                    for (k, sc) in succ.iter().enumerate() {
-                        let p = psi_at(psi, c * CHUNK + k);
-                        let q = q_values(sc, job.request.robot, |s| u[s as usize], &p, job.request.move_cost);
-                        values.push(max_q(&q));
-                    }
-                }
-                ChunkOut {
-                    len: states.len(),
-                    values,
-                }
-            })
-            .collect()
-    }
-
-    /// The Boltzmann policy of a job's current `U`, five per valid state.
-    fn policy_pass(&self, job: &Job, psi: &Option<Vec<f32>>) -> Vec<f32> {
-        let model = &self.model;
-        let mut policy = vec![0f32; model.valid().len() * 5];
-        policy.par_chunks_mut(CHUNK * 5).enumerate().for_each(|(c, out)| {
-            for (k, slot) in out.chunks_mut(5).enumerate() {
-                let pos = c * CHUNK + k;
-                let succ = model.successors(model.valid()[pos]);
-                let p = psi_at(psi, pos);
-                let q = q_values(
-                    &succ,
-                    job.request.robot,
-                    |s| job.u[s as usize],
-                    &p,
-                    job.request.move_cost,
-                );
-                slot.copy_from_slice(&boltzmann(&q));
-            }
-        });
-        policy
-    }
-}
-
-/// `Σ_h w_h ψ_h(·|s)` at valid position `pos`, summed in the mixture's order.
-fn mix_at(tables: &[(f32, &Table)], pos: usize) -> [f32; 5] {
-    mix(tables.iter().map(|(w, t)| (*w, &t.policy[pos * 5..pos * 5 + 5])))
-}
-
-/// `ψ̄` at valid position `pos`.
-fn psi_at(psi: &Option<Vec<f32>>, pos: usize) -> [f32; 5] {
-    match psi {
-        None => UNIFORM,
-        Some(t) => t[pos * 5..pos * 5 + 5].try_into().expect("five actions"),
-    }
-}
-
 impl Backend for CpuBackend {
     fn name(&self) -> &'static str {
         "cpu"
@@ -240,85 +621,25 @@ impl Backend for CpuBackend {
         for (_, r) in batch {
             check_request(r, &self.model, |id| self.tables.contains_key(&id))?;
         }
-        let n = self.model.valid().len();
-        let dense = self.model.layout().num_states() as usize;
-        // The batch's distinct opponent models, each mixed once.
-        let mut opponents: Vec<&Opponent> = Vec::new();
-        let mut jobs: Vec<Job> = batch
-            .iter()
-            .map(|(_, r)| {
-                let opponent = opponents.iter().position(|o| **o == r.opponent).unwrap_or_else(|| {
-                    opponents.push(&r.opponent);
-                    opponents.len() - 1
-                });
-                let values = match r.warm_start {
-                    Some(id) => self.tables[&id].values.clone(),
-                    None => vec![0.0; n],
-                };
-                Job {
-                    request: r,
-                    opponent,
-                    values,
-                    rewards: Vec::new(),
-                    u: vec![0.0; dense],
-                    stats: SolveStats {
-                        sweeps: 0,
-                        residual: f32::INFINITY,
-                    },
-                    done: false,
-                }
-            })
-            .collect();
-        let this = &*self;
-        let result = this.pool.install(|| {
-            let psi: Vec<Option<Vec<f32>>> = opponents.iter().map(|o| this.mixture(o)).collect();
-            for job in jobs.iter_mut() {
-                job.rewards = this.rewards(&job.request.reward);
-            }
-            let mut backups = 0u64;
-            while jobs.iter().any(|j| !j.done) {
-                let mut active: Vec<&mut Job> = jobs.iter_mut().filter(|j| !j.done).collect();
-                for job in active.iter_mut() {
-                    this.fill_u(job);
-                }
-                let chunks = this.backup_chunks(&active, &psi);
-                for (j, job) in active.iter_mut().enumerate() {
-                    let mut residual = 0.0f32;
-                    for (c, out) in chunks.iter().enumerate() {
-                        let new = &out.values[j * out.len..(j + 1) * out.len];
-                        let old = &mut job.values[c * CHUNK..c * CHUNK + out.len];
-                        for (v, &x) in old.iter_mut().zip(new) {
-                            residual = residual.max((x - *v).abs());
-                            *v = x;
-                        }
+        let mut stats = Vec::with_capacity(batch.len());
+        let mut start = 0;
+        while start < batch.len() {
+            let end = match self.group(&batch[start..]) {
+                Ok(len) => start + len,
+                Err(e) => {
+                    // A batch fails whole: drop the tables it made.
+                    for (done, _) in &batch[..start] {
+                        self.tables.remove(done);
                     }
-                    job.stats.sweeps += 1;
-                    job.stats.residual = residual;
-                    job.done = residual < job.request.tol || job.stats.sweeps >= job.request.max_sweeps;
+                    return Err(e);
                 }
-                backups += (n * active.len()) as u64;
+            };
+            for ((id, _), (table, s, joint)) in batch[start..end].iter().zip(self.solve_group(&batch[start..end])) {
+                self.tables.insert(*id, table);
+                self.joint_actions += joint;
+                stats.push(s);
             }
-            // The policy of the final values: one more backup pass per job.
-            let mut policies = Vec::with_capacity(jobs.len());
-            for job in jobs.iter_mut() {
-                this.fill_u(job);
-                policies.push(this.policy_pass(job, &psi[job.opponent]));
-                backups += n as u64;
-            }
-            (policies, backups)
-        });
-        let (policies, backups) = result;
-        self.backups += backups;
-        let mut stats = Vec::with_capacity(jobs.len());
-        for ((job, policy), (id, _)) in jobs.into_iter().zip(policies).zip(batch) {
-            stats.push(job.stats);
-            self.tables.insert(
-                *id,
-                Table {
-                    values: job.values,
-                    policy,
-                },
-            );
+            start = end;
         }
         Ok(stats)
     }
@@ -343,7 +664,7 @@ impl Backend for CpuBackend {
                     mix_at(&tables, pos)
                 }
             };
-            let value = |s2: u32| table.values[self.position[s2 as usize] as usize];
+            let value = |s2: u32| table.values[self.model.position(s2).expect("successors are valid")];
             qs.push(self.model.q_at(s, request, &psi, value));
             policies.push(table.policy[pos * 5..pos * 5 + 5].try_into().expect("five actions"));
         }
@@ -364,7 +685,7 @@ impl Backend for CpuBackend {
     }
 
     fn backups(&self) -> u64 {
-        self.backups
+        self.joint_actions / 25
     }
 
     fn model(&self) -> &Model {

@@ -9,6 +9,8 @@ pub mod bellman;
 pub mod cpu;
 pub mod gpu;
 pub mod interaction;
+pub mod lanes;
+pub mod moves;
 pub mod queue;
 pub mod request;
 pub mod reward;

@@ -27,11 +27,12 @@ fn all_states(backend: &CpuBackend) -> Vec<u32> {
     backend.model().valid().to_vec()
 }
 
+/// Q and policy at the query states, and the sweeps of either kind the solve took.
 fn solve(backend: &mut CpuBackend, r: &SolveRequest) -> (Vec<[f32; 5]>, Vec<[f32; 5]>, u32) {
     let id = r.table_id();
     let stats = backend.solve_batch(&[(id, r)]).unwrap();
     let (q, p) = backend.query(id, r, &r.query_states).unwrap();
-    (q, p, stats[0].sweeps)
+    (q, p, stats[0].sweeps + stats[0].evaluations)
 }
 
 #[test]

@@ -40,8 +40,8 @@ fn solver(mib: f64) -> Option<Solver<WgpuBackend>> {
 
 #[test]
 fn a_full_device_evicts_unused_tables_then_refuses_in_one_line() {
-    // A tiny-world solve needs 0.7 MiB (1.0 against a mixture); a table holds 0.4.
-    let Some(mut solver) = solver(1.0) else { return };
+    // A tiny-world solve needs 0.8 MiB (1.1 against a mixture); a table holds 0.4.
+    let Some(mut solver) = solver(1.2) else { return };
     let first = request(Goal::WaterTree, Opponent::Uniform);
     solver.solve_batch(std::slice::from_ref(&first)).unwrap();
     // The second does not fit beside the first: the first goes.
@@ -61,7 +61,9 @@ fn a_full_device_evicts_unused_tables_then_refuses_in_one_line() {
     };
     let line = refused.to_string();
     assert!(
-        line.starts_with("out of device memory: a solve needs 1.0 MiB of device memory; 0.5 MiB are held by 1 tables, of a 1.0 MiB limit"),
+        line.starts_with(
+            "out of memory: a solve needs 1.1 MiB of device memory; 0.5 MiB are held by 1 tables, of a 1.2 MiB limit"
+        ),
         "{line}"
     );
     assert!(!line.contains('\n'));
@@ -81,7 +83,7 @@ fn a_solve_larger_than_the_device_is_refused_and_nothing_is_kept() {
     assert!(
         refused
             .to_string()
-            .contains("a solve needs 0.7 MiB of device memory; 0.1 MiB are held by 0 tables, of a 0.5 MiB limit"),
+            .contains("a solve needs 0.8 MiB of device memory; 0.1 MiB are held by 0 tables, of a 0.5 MiB limit"),
         "{refused}"
     );
     assert_eq!(solver.table_bytes(), 0);

@@ -14,15 +14,16 @@ use wgpu::util::DeviceExt;
 use world::Layout;
 
 use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
-use crate::backend::{Backend, SolveError, SolveStats};
+use crate::backend::{Backend, SolveError, SolveStats, evaluations_between_sweeps};
 use crate::bellman::{Model, UNIFORM, mix};
 use crate::request::{Opponent, SolveRequest, TableId};
 use crate::reward::{BETA, GAMMA};
 
 const VI_WGSL: &str = include_str!("vi.wgsl");
 
-/// Sweeps encoded into one submission.
-const SWEEPS_PER_SUBMISSION: u32 = 16;
+/// Plain sweeps encoded into one submission (each with the evaluation
+/// sweeps after it).
+const SWEEPS_PER_SUBMISSION: u32 = 4;
 
 /// What the backend may use of the adapter. Both default to the adapter's
 /// own: its binding limit, and its memory (an allocation it refuses).
@@ -46,6 +47,7 @@ struct Kernels {
     layout: wgpu::BindGroupLayout,
     fill_u: wgpu::ComputePipeline,
     sweep: wgpu::ComputePipeline,
+    evaluate: wgpu::ComputePipeline,
     mix: wgpu::ComputePipeline,
     policy: wgpu::ComputePipeline,
 }
@@ -110,7 +112,10 @@ struct Params {
     robot: u32,
     move_cost: f32,
     uniform: bool,
+    /// The residual slot a plain sweep writes.
     slot: u32,
+    /// 1 + the residual slot whose convergence skips the dispatch (0: none).
+    check: u32,
     tol: f32,
     weight: f32,
     u_base: u32,
@@ -193,13 +198,13 @@ impl WgpuBackend {
     }
 
     /// Encodes one dispatch of `pipeline` over `threads` threads, binding
-    /// `valid, u, values, psi, residual, out` (bindings 2..7).
+    /// `valid, u, values, psi, residual, out, actions` (bindings 2..8).
     fn dispatch(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         pipeline: &wgpu::ComputePipeline,
         p: Params,
-        ranges: [Range; 6],
+        ranges: [Range; 7],
         threads: u32,
     ) {
         let (x, y, row) = dispatch_size(threads, self.gpu.limits().max_compute_workgroups_per_dimension);
@@ -217,7 +222,7 @@ impl WgpuBackend {
             BETA.to_bits(),
             0, // opaque_zero
             p.u_base,
-            0,
+            p.check,
             0,
             0,
         ];
@@ -274,6 +279,7 @@ impl WgpuBackend {
                 },
                 Range::whole(&s.residual),
                 Range::rows(out.0, start, len, out.1),
+                Range::rows(&s.actions, start, len, 1),
             ];
             let p = Params {
                 count: len,
@@ -322,8 +328,8 @@ impl WgpuBackend {
         } else {
             5 * n
         };
-        // U, values, rewards, policy, and the mixture.
-        4 * (dense + n + n + 5 * n + psi)
+        // U, values, rewards, actions, policy, and the mixture.
+        4 * (dense + n + n + n + 5 * n + psi)
     }
 
     /// Refuses a request that would take the backend past its memory limit,
@@ -358,6 +364,7 @@ impl WgpuBackend {
             psi: (request.opponent != Opponent::Uniform).then(|| self.buffer("psi", n * 5)),
             residual: self.buffer("residual", SWEEPS_PER_SUBMISSION as usize),
             rewards: self.rewards(&request.reward),
+            actions: self.buffer("actions", n),
             policy: self.buffer("policy", n * 5),
         };
         match pollster::block_on(scope.pop()) {
@@ -382,10 +389,7 @@ impl WgpuBackend {
         for request in requests {
             let s = self.scratch(request, pending)?;
             pending += self.bytes_needed(request);
-            let stats = SolveStats {
-                sweeps: 0,
-                residual: f32::INFINITY,
-            };
+            let stats = SolveStats::START;
             jobs.push((s, stats));
         }
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
@@ -406,7 +410,7 @@ impl WgpuBackend {
         }
         self.submit(encoder);
         let zeros = vec![0u8; SWEEPS_PER_SUBMISSION as usize * 4];
-        // Sweeps each running solve takes in the next submission (0: finished).
+        // Plain sweeps each running solve takes in the next submission (0: finished).
         let mut batches: Vec<u32> = jobs
             .iter()
             .map(|(s, _)| SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps))
@@ -419,11 +423,25 @@ impl WgpuBackend {
                 }
             }
             for slot in 0..SWEEPS_PER_SUBMISSION {
-                for ((s, _), &batch) in jobs.iter().zip(&batches) {
-                    if slot < batch {
-                        let p = Params { slot, ..s.params() };
-                        self.each_slice(&mut encoder, &self.kernels.fill_u, p, s, (&s.rewards, 1), 1);
-                        self.each_slice(&mut encoder, &self.kernels.sweep, p, s, (&s.rewards, 1), 1);
+                for ((s, stats), &batch) in jobs.iter().zip(&batches) {
+                    if slot >= batch {
+                        continue;
+                    }
+                    // The plain sweep, skipped if the one before converged ...
+                    let p = Params {
+                        slot,
+                        check: slot,
+                        ..s.params()
+                    };
+                    self.each_slice(&mut encoder, &self.kernels.fill_u, p, s, (&s.rewards, 1), 1);
+                    self.each_slice(&mut encoder, &self.kernels.sweep, p, s, (&s.rewards, 1), 1);
+                    // ... then the evaluations, unless it converged or was the last.
+                    if stats.sweeps + slot + 1 < s.request.max_sweeps {
+                        let p = Params { check: slot + 1, ..p };
+                        for _ in 0..evaluations_between_sweeps(s.request) {
+                            self.each_slice(&mut encoder, &self.kernels.fill_u, p, s, (&s.rewards, 1), 1);
+                            self.each_slice(&mut encoder, &self.kernels.evaluate, p, s, (&s.rewards, 1), 1);
+                        }
                     }
                 }
             }
@@ -436,9 +454,15 @@ impl WgpuBackend {
                 let residuals: &[f32] = bytemuck::cast_slice(&bytes);
                 let ran = residuals[..*batch as usize].iter().position(|&r| r < s.request.tol);
                 let done = ran.map_or(*batch, |k| k as u32 + 1);
+                // Evaluations ran after every plain sweep but a converged or final one.
+                let evaluated = (0..done)
+                    .filter(|&j| Some(j as usize) != ran && stats.sweeps + j + 1 < s.request.max_sweeps)
+                    .count() as u32;
+                let k = evaluations_between_sweeps(s.request);
                 stats.sweeps += done;
+                stats.evaluations += evaluated * k;
                 stats.residual = residuals[done as usize - 1];
-                self.backups += u64::from(done) * n as u64;
+                self.backups += u64::from(done) * n as u64 + u64::from(evaluated * k) * n as u64 / 5;
                 *batch = match ran {
                     Some(_) => 0,
                     None => SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps - stats.sweeps),
@@ -533,6 +557,8 @@ struct Scratch<'a> {
     psi: Option<wgpu::Buffer>,
     residual: wgpu::Buffer,
     rewards: wgpu::Buffer,
+    /// The greedy action of the last plain sweep, per state.
+    actions: wgpu::Buffer,
     policy: wgpu::Buffer,
 }
 
@@ -544,6 +570,7 @@ impl Scratch<'_> {
             move_cost: self.request.move_cost,
             uniform: self.psi.is_none(),
             slot: 0,
+            check: 0,
             tol: self.request.tol,
             weight: 0.0,
             u_base: 0,
@@ -575,7 +602,7 @@ impl Kernels {
             count: None,
         }];
         entries.extend([storage(1, true), storage(2, true)]);
-        entries.extend((3..8).map(|b| storage(b, false)));
+        entries.extend((3..9).map(|b| storage(b, false)));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("vi"),
             entries: &entries,
@@ -602,6 +629,7 @@ impl Kernels {
         Kernels {
             fill_u: pipeline("fill_u"),
             sweep: pipeline("sweep"),
+            evaluate: pipeline("evaluate"),
             mix: pipeline("mix"),
             policy: pipeline("policy"),
             layout,

@@ -1,8 +1,12 @@
 // Value iteration (DESIGN.md §5) on the GPU, one valid state per thread, in
-// the CPU backend's order of operations: Jacobi sweeps over U = R̂ + γV,
-// stopping at the first sweep whose residual is below the tolerance. A
-// submission holds several sweeps; each first checks whether the previous one
-// already converged and, if so, does nothing, so the sweep count is the CPU's.
+// the CPU backend's order of operations and with its schedule (modified
+// policy iteration, `solver::backend::evaluations_between_sweeps`): Jacobi
+// sweeps over U = R̂ + γV, plain sweeps (every action; the greedy one is
+// recorded) with evaluation sweeps (the recorded action only) between,
+// stopping at the first plain sweep whose residual is below the tolerance. A
+// submission holds several plain sweeps, each with a residual slot; every
+// dispatch first checks whether the plain sweep before it already converged
+// and, if so, does nothing, so the sweep counts are the CPU's.
 //
 // Tables larger than a binding are processed slice by slice: `valid`,
 // `values`, `psi` and `out` then hold one slice's positions, and `u` a window
@@ -17,7 +21,7 @@ struct Params {
     gamma: f32,
     // 1: the other robot acts uniformly; 0: `psi` holds its distribution.
     uniform: u32,
-    // Which residual slot this dispatch writes (the previous one is checked).
+    // The residual slot a plain sweep writes.
     slot: u32,
     tol: f32,
     weight: f32,
@@ -26,7 +30,8 @@ struct Params {
     opaque_zero: u32,
     // The dense state `u[0]` holds: U is bound as a window (see `Slice`).
     u_base: u32,
-    pad0: u32,
+    // 1 + the residual slot whose convergence ends this dispatch's work (0: none).
+    check: u32,
     pad1: u32,
     pad2: u32,
 }
@@ -39,14 +44,16 @@ struct Params {
 @group(0) @binding(5) var<storage, read_write> psi: array<f32>;
 @group(0) @binding(6) var<storage, read_write> residual: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> out: array<f32>;
+// The greedy action of the last plain sweep, per state.
+@group(0) @binding(8) var<storage, read_write> actions: array<u32>;
 
 fn thread(id: vec3<u32>) -> u32 {
     return id.x + id.y * params.row;
 }
 
-// Whether the sweep before this one already converged.
+// Whether the plain sweep before this dispatch already converged.
 fn converged() -> bool {
-    return params.slot > 0u && bitcast<f32>(atomicLoad(&residual[params.slot - 1u])) < params.tol;
+    return params.check > 0u && bitcast<f32>(atomicLoad(&residual[params.check - 1u])) < params.tol;
 }
 
 fn u_at(s: u32) -> f32 {
@@ -60,11 +67,8 @@ fn psi_at(pos: u32, a: u32) -> f32 {
     return psi[pos * 5u + a];
 }
 
-// Q(s, ·) of the planning robot, as `solver::bellman::q_values`: the same
-// f32 operations in the same order (r · Σψ formed exactly, plus the small
-// differences Σ ψ_j (m_j − r)).
-fn q_values(pos: u32) -> array<f32, 5> {
-    let s = valid[pos];
+// Σ_j ψ_j exactly, as (mass, mass_err), as `solver::bellman::opponent_mass`.
+fn opponent_mass(pos: u32) -> vec2<f32> {
     var mass = 0.0;
     var mass_err = 0.0;
     for (var aj = 0u; aj < 5u; aj++) {
@@ -72,18 +76,32 @@ fn q_values(pos: u32) -> array<f32, 5> {
         mass = sum.x;
         mass_err = mass_err + sum.y;
     }
+    return vec2<f32>(mass, mass_err);
+}
+
+// Q(s, ai) of the planning robot, as `solver::bellman::q_value`: the same
+// f32 operations in the same order (r · Σψ formed exactly, plus the small
+// differences Σ ψ_j (m_j − r)).
+fn q_action(pos: u32, ai: u32, mass: vec2<f32>) -> f32 {
+    let s = valid[pos];
+    let r = expected(s, ai, 0u).x;
+    var small = 0.0;
+    for (var aj = 0u; aj < 5u; aj++) {
+        let p = psi_at(pos, aj);
+        let m = expected(s, ai, aj);
+        small = small + (keep(p * (m.x - r)) + keep(p * m.y));
+    }
+    let t = two_product(r, mass.x);
+    let last = two_sum(t.x, -select(params.move_cost, 0.0, ai == 0u));
+    return last.x + (last.y + (t.y + (keep(r * mass.y) + small)));
+}
+
+// Q(s, ·), as `solver::bellman::q_values`.
+fn q_values(pos: u32) -> array<f32, 5> {
+    let mass = opponent_mass(pos);
     var q: array<f32, 5>;
     for (var ai = 0u; ai < 5u; ai++) {
-        let r = expected(s, ai, 0u).x;
-        var small = 0.0;
-        for (var aj = 0u; aj < 5u; aj++) {
-            let p = psi_at(pos, aj);
-            let m = expected(s, ai, aj);
-            small = small + (keep(p * (m.x - r)) + keep(p * m.y));
-        }
-        let t = two_product(r, mass);
-        let last = two_sum(t.x, -select(params.move_cost, 0.0, ai == 0u));
-        q[ai] = last.x + (last.y + (t.y + (keep(r * mass_err) + small)));
+        q[ai] = q_action(pos, ai, mass);
     }
     return q;
 }
@@ -169,7 +187,19 @@ fn fill_u(@builtin(global_invocation_id) id: vec3<u32>) {
     u[valid[pos] - params.u_base] = out[pos] + keep(params.gamma * values[pos]);
 }
 
-// One Jacobi sweep; the residual is max|ΔV| (non-negative floats order as their bits).
+// The greedy action of q, the lowest index among ties (`solver::bellman::argmax`).
+fn argmax(q: array<f32, 5>) -> u32 {
+    var best = 0u;
+    for (var a = 1u; a < 5u; a++) {
+        if q[a] > q[best] {
+            best = a;
+        }
+    }
+    return best;
+}
+
+// One plain Jacobi sweep: V = Q at the greedy action, which is recorded; the
+// residual is max|ΔV| (non-negative floats order as their bits).
 @compute @workgroup_size(64)
 fn sweep(@builtin(global_invocation_id) id: vec3<u32>) {
     let pos = thread(id);
@@ -179,14 +209,27 @@ fn sweep(@builtin(global_invocation_id) id: vec3<u32>) {
     if converged() {
         // Carry the converged residual on, so later slots read as converged too.
         if pos == 0u {
-            atomicMax(&residual[params.slot], atomicLoad(&residual[params.slot - 1u]));
+            atomicMax(&residual[params.slot], atomicLoad(&residual[params.check - 1u]));
         }
         return;
     }
-    let v = max_q(q_values(pos));
+    let q = q_values(pos);
+    let best = argmax(q);
+    let v = q[best];
     let old = values[pos];
     values[pos] = v;
+    actions[pos] = best;
     atomicMax(&residual[params.slot], bitcast<u32>(abs(v - old)));
+}
+
+// One evaluation sweep: V = Q at the recorded action.
+@compute @workgroup_size(64)
+fn evaluate(@builtin(global_invocation_id) id: vec3<u32>) {
+    let pos = thread(id);
+    if pos >= params.count || converged() {
+        return;
+    }
+    values[pos] = q_action(pos, actions[pos], opponent_mass(pos));
 }
 
 // psi += weight · policy (policy in `out`), one mixture term at a time, in order.
