@@ -2,8 +2,8 @@
 //! agent process.
 
 use clap::ValueEnum;
-use solver::BackendChoice;
 use solver::reward::{BETA, GAMMA, MOVE_COST};
+use solver::{BackendChoice, BackendOptions};
 use world::record::Parameters;
 
 use crate::social::PlannerConfig;
@@ -24,6 +24,9 @@ pub struct PlannerArgs {
     /// The solver backend: auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
+    /// Host memory the CPU backend may hold (tables, a batch's scratch, the layout's data), in MiB [default: what the machine has available].
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    pub memory_mib: Option<u64>,
 }
 
 /// Pruning flags (`play` and `run`; `solve` is exact; the `[pruning]` of launch files).
@@ -46,6 +49,7 @@ impl Default for PlannerArgs {
             max_sweeps: c.max_sweeps,
             threads: 0,
             backend: BackendChoice::Auto,
+            memory_mib: None,
         }
     }
 }
@@ -91,15 +95,28 @@ impl PlannerArgs {
         args
     }
 
-    /// The flags the solver process takes: threads and backend.
+    /// The flags the solver process takes: threads, backend and memory.
     pub fn solver_args(&self) -> Vec<String> {
         let backend = self.backend.to_possible_value().expect("no skipped variants");
-        vec![
+        let mut args = vec![
             "--threads".into(),
             self.threads.to_string(),
             "--backend".into(),
             backend.get_name().to_string(),
-        ]
+        ];
+        if let Some(mib) = self.memory_mib {
+            args.extend(["--memory-mib".into(), mib.to_string()]);
+        }
+        args
+    }
+
+    /// What the solver may use of the machine, by these flags.
+    pub fn backend_options(&self) -> BackendOptions {
+        BackendOptions {
+            threads: self.threads,
+            memory_bytes: self.memory_mib.map(|m| m << 20),
+            device: Default::default(),
+        }
     }
 }
 

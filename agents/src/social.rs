@@ -16,9 +16,10 @@ use solver::{
     Backend, Opponent, Reward, SolveError, SolveRequest, SolveResult, Solver, TableId, WeightedHypothesis,
     linear_combination,
 };
-use world::{Action, Goal, GroundedInteraction, RobotSpec};
+use world::{Action, Goal, GroundedInteraction, InteractionKind, RobotSpec};
 
 use crate::belief::{BeliefNode, Marginals};
+use crate::hypothesis::Hypothesis;
 
 /// Whatever answers solve requests: the in-process [`Solver`], or (in the
 /// multi-process system) a client of the solver process.
@@ -186,7 +187,7 @@ impl SocialRobot {
                 None => Opponent::Uniform,
                 Some(lower) => mixture(&lower.belief, &lower_tables),
             };
-            let requests: Vec<SolveRequest> = node
+            let mut requests: Vec<SolveRequest> = node
                 .belief
                 .hypotheses()
                 .iter()
@@ -198,7 +199,7 @@ impl SocialRobot {
                         .request(subject, reward, opponent.clone(), slot.as_ref(), state)
                 })
                 .collect();
-            let results = solver.solve_batch(&requests)?;
+            let results = solve_node(solver, node.belief.hypotheses(), &node.slots, &mut requests)?;
             solves += results.len();
             cached += results.iter().filter(|r| r.cached).count();
             node.slots = requests
@@ -314,6 +315,52 @@ impl Slot {
             policy: result.policy[0],
         }
     }
+}
+
+/// Solves one node's requests, one per hypothesis. A hypothesis with no
+/// table of its own yet (tick 0, or the solver was lost) starts from its
+/// nearest relative's: the hypothesis of the same goal pair under `none`,
+/// solved first, whose table differs from its own only by the social term.
+/// A request equal to its relative's is left as it is, so the cache answers
+/// it. `requests` are updated to what was asked.
+fn solve_node(
+    solver: &mut dyn SolveService,
+    hypotheses: &[Hypothesis],
+    slots: &[Option<Slot>],
+    requests: &mut [SolveRequest],
+) -> Result<Vec<SolveResult>, SolveError> {
+    let relative: Vec<Option<usize>> = hypotheses
+        .iter()
+        .zip(slots)
+        .map(|(h, slot)| {
+            if slot.is_some() || h.kind == InteractionKind::None {
+                return None;
+            }
+            hypotheses
+                .iter()
+                .position(|r| r.goals == h.goals && r.kind == InteractionKind::None)
+        })
+        .collect();
+    let (first, second): (Vec<usize>, Vec<usize>) = (0..requests.len()).partition(|&i| relative[i].is_none());
+    let mut results: Vec<Option<SolveResult>> = vec![None; requests.len()];
+    for phase in [first, second] {
+        for &i in &phase {
+            if let Some(j) = relative[i] {
+                let table = results[j].as_ref().expect("relatives are solved first").table;
+                if requests[i] != requests[j] {
+                    requests[i].warm_start = Some(table);
+                }
+            }
+        }
+        let asked: Vec<SolveRequest> = phase.iter().map(|&i| requests[i].clone()).collect();
+        if asked.is_empty() {
+            continue;
+        }
+        for (&i, result) in phase.iter().zip(solver.solve_batch(&asked)?) {
+            results[i] = Some(result);
+        }
+    }
+    Ok(results.into_iter().map(|r| r.expect("every request solved")).collect())
 }
 
 /// Robot `me`'s social term toward the robot node `N` is about: the linear

@@ -1,17 +1,22 @@
-//! `lsmdp bench solver`: value-iteration throughput, in state backups per
-//! second (one backup = one state, all 25 joint actions), on either backend or
-//! both side by side.
+//! `lsmdp bench`: solver benchmarks anyone can rerun. `bench solver` times
+//! one robot's tick-0 plan on either backend or both; `bench scaling`
+//! ([`crate::scaling_cmd`]) tables plan times and memory across worlds and
+//! levels. One backup = one state, all 25 joint actions; an evaluation
+//! backup (the greedy action only, 5 joint actions) counts a fifth.
 
 use std::time::Instant;
 
-use agents::SocialRobot;
 use agents::args::PlannerArgs;
+use agents::{SocialRobot, TickPlan};
 use clap::Subcommand;
-use solver::{Backend, BackendChoice};
-use world::episode::parse_level;
-use world::{Goal, GroundedInteraction, InteractionKind, Layout, RobotSpec};
+use serde::Serialize;
+use solver::{Backend, BackendChoice, Solver};
+use world::episode::{DEFAULT_SCENARIO, parse_level};
+use world::{Layout, RobotSpec};
 
-use crate::cli::{LayoutArg, emit};
+use crate::cli::{LayoutArg, emit, local_solver};
+use crate::measure::{cpu_model, peak_memory_mib, resolved_threads};
+use crate::scaling_cmd::{self, ScalingArgs};
 
 /// The backends a benchmark can time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -29,43 +34,62 @@ pub(crate) enum BenchBackend {
 #[derive(Subcommand)]
 pub(crate) enum BenchCommand {
     /// Time one robot's tick-0 plan (exact, all hypotheses) at a level.
-    Solver {
-        #[command(flatten)]
-        layout: LayoutArg,
-        /// The planning robot's level, 0..3.
-        #[arg(long, default_value_t = 0, value_parser = parse_level)]
-        level: u8,
-        /// Run exactly this many sweeps per solve instead of stopping at the
-        /// tolerance (the paper world takes minutes per converged solve).
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
-        sweeps: Option<u32>,
-        /// CPU threads (0: one per core).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Which backend to time.
-        #[arg(long, value_enum, default_value_t = BenchBackend::Auto)]
-        backend: BenchBackend,
-    },
+    Solver(SolverArgs),
+    /// A table of tick-0 and warm-tick plan times, backups and peak memory
+    /// for levels 1-3 on the tiny, small and medium worlds, and the paper
+    /// world's cold level-0 solve and level-1 tick 0.
+    Scaling(ScalingArgs),
+}
+
+/// `lsmdp bench solver` flags.
+#[derive(clap::Args)]
+pub(crate) struct SolverArgs {
+    #[command(flatten)]
+    layout: LayoutArg,
+    /// The planning robot's level, 0..3.
+    #[arg(long, default_value_t = 0, value_parser = parse_level)]
+    level: u8,
+    /// Run exactly this many plain sweeps per solve instead of stopping at
+    /// the tolerance (the paper world takes minutes per converged solve).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    sweeps: Option<u32>,
+    /// CPU threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Which backend to time.
+    #[arg(long, value_enum, default_value_t = BenchBackend::Auto)]
+    backend: BenchBackend,
+    /// Host memory the CPU backend may hold, in MiB [default: what the machine has available].
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    memory_mib: Option<u64>,
+    /// Print one JSON object per backend timed instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 pub(crate) fn run(cmd: BenchCommand) -> anyhow::Result<()> {
-    let BenchCommand::Solver {
-        layout,
-        level,
-        sweeps,
-        threads,
-        backend,
-    } = cmd;
+    match cmd {
+        BenchCommand::Solver(args) => solver_bench(args),
+        BenchCommand::Scaling(args) => scaling_cmd::run(args),
+    }
+}
+
+fn solver_bench(args: SolverArgs) -> anyhow::Result<()> {
     let mut planner = PlannerArgs {
-        threads,
+        threads: args.threads,
+        memory_mib: args.memory_mib,
         ..PlannerArgs::default()
     };
-    if let Some(n) = sweeps {
+    if let Some(n) = args.sweeps {
         planner.tol = 0.0;
         planner.max_sweeps = n;
     }
-    let layout = layout.load()?;
-    let choices = match backend {
+    let layout = args.layout.load()?;
+    let layout_name = match &args.layout.layout {
+        Some(path) => path.display().to_string(),
+        None => "small".to_string(),
+    };
+    let choices = match args.backend {
         BenchBackend::Auto => vec![BackendChoice::Auto],
         BenchBackend::Cpu => vec![BackendChoice::Cpu],
         BenchBackend::Wgpu => vec![BackendChoice::Wgpu],
@@ -77,66 +101,160 @@ pub(crate) fn run(cmd: BenchCommand) -> anyhow::Result<()> {
             backend: choice,
             ..planner.clone()
         };
-        rates.push(time_one(&layout, level, &planner)?);
+        let result = time_one(&layout, &layout_name, args.level, &planner)?;
+        if args.json {
+            emit(&format!("{}\n", serde_json::to_string(&result)?))?;
+        } else {
+            emit(&result.text())?;
+        }
+        rates.push(result.backups_per_s);
     }
-    if let [cpu, gpu] = rates[..] {
+    if let [cpu, gpu] = rates[..]
+        && !args.json
+    {
         emit(&format!("wgpu / cpu: {:.2}x\n", gpu / cpu))?;
     }
     Ok(())
 }
 
-/// Times one backend; returns its backups per second.
-fn time_one(layout: &Layout, level: u8, planner: &PlannerArgs) -> anyhow::Result<f64> {
-    let setup = Instant::now();
-    let mut solver = crate::cli::local_solver(layout, planner)?;
-    let valid = solver.backend().model().valid().len();
-    emit(&format!(
-        "{}: layout {}x{}, {} states ({} valid); set-up {:.2} s\n",
-        solver.backend().describe(),
-        layout.width(),
-        layout.height(),
-        layout.num_states(),
-        valid,
-        setup.elapsed().as_secs_f64()
-    ))?;
-    // Yellow of scenario 77: water_tree + log_saw, competing on red's water_tree.
-    let spec = RobotSpec {
-        goals: vec![Goal::WaterTree, Goal::LogSaw],
-        social: vec![GroundedInteraction {
-            kind: InteractionKind::Competition,
-            goal: Goal::WaterTree,
-        }],
-        level,
-    };
-    let mut robot = SocialRobot::new(0, spec, planner.config(None));
-    let started = Instant::now();
-    robot.plan(&mut solver, layout.index(&layout.start()))?;
-    let wall = started.elapsed().as_secs_f64();
-    let stats = solver.stats();
-    let backups = solver.backend().backups();
-    let rate = backups as f64 / wall;
-    emit(&format!(
-        "  level {level}: {} solves ({} from cache), {} sweeps, {} backups in {wall:.3} s\n  \
-         {rate:.3e} backups/s on {}, {}\n",
-        stats.requests,
-        stats.cached,
-        stats.sweeps,
-        backups,
-        solver.backend().describe(),
-        cpu_model()
-    ))?;
-    Ok(rate)
+/// One timed plan, as `bench solver --json` prints it.
+#[derive(Serialize)]
+struct SolverBenchResult {
+    layout: String,
+    states: u32,
+    valid_states: usize,
+    level: u8,
+    /// Solve requests the plan made.
+    requests: u64,
+    /// Of those, solved (not answered from the cache).
+    solves: u64,
+    cached: u64,
+    sweeps: u64,
+    evaluations: u64,
+    backups: u64,
+    seconds: f64,
+    setup_seconds: f64,
+    backups_per_s: f64,
+    peak_rss_mib: Option<f64>,
+    backend: &'static str,
+    adapter: Option<String>,
+    threads: usize,
+    cpu: String,
+    #[serde(skip)]
+    describe: String,
 }
 
-/// The CPU's model name, from /proc/cpuinfo where there is one.
-pub(crate) fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|info| {
-            info.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| format!("unknown CPU ({})", std::env::consts::ARCH))
+impl SolverBenchResult {
+    fn text(&self) -> String {
+        format!(
+            "{}: layout {}, {} states ({} valid); set-up {:.2} s\n  \
+             level {}: {} solves ({} from cache), {} sweeps and {} evaluations, {} backups in {:.3} s\n  \
+             {:.3e} backups/s on {}, {}\n",
+            self.describe,
+            self.layout,
+            self.states,
+            self.valid_states,
+            self.setup_seconds,
+            self.level,
+            self.requests,
+            self.cached,
+            self.sweeps,
+            self.evaluations,
+            self.backups,
+            self.seconds,
+            self.backups_per_s,
+            self.describe,
+            self.cpu
+        )
+    }
+}
+
+/// Times one backend.
+fn time_one(layout: &Layout, name: &str, level: u8, planner: &PlannerArgs) -> anyhow::Result<SolverBenchResult> {
+    let setup = Instant::now();
+    let mut solver = local_solver(layout, planner)?;
+    let setup_seconds = setup.elapsed().as_secs_f64();
+    let mut robot = SocialRobot::new(0, yellow(level), planner.config(None));
+    let (_, cost) = timed_plan(&mut solver, &mut robot, layout.index(&layout.start()))?;
+    let backend = solver.backend();
+    Ok(SolverBenchResult {
+        layout: name.to_string(),
+        states: layout.num_states(),
+        valid_states: backend.model().valid().len(),
+        level,
+        requests: cost.requests,
+        solves: cost.requests - cost.cached,
+        cached: cost.cached,
+        sweeps: cost.sweeps,
+        evaluations: cost.evaluations,
+        backups: cost.backups,
+        seconds: cost.seconds,
+        setup_seconds,
+        backups_per_s: cost.backups as f64 / cost.seconds,
+        peak_rss_mib: peak_memory_mib(),
+        backend: backend.name(),
+        adapter: backend.adapter(),
+        threads: resolved_threads(planner.threads),
+        cpu: cpu_model(),
+        describe: backend.describe(),
+    })
+}
+
+/// Yellow of the default scenario (77: water_tree and log_saw, competing on
+/// red's water_tree) at `level`: the robot every benchmark plans for.
+pub(crate) fn yellow(level: u8) -> RobotSpec {
+    robot_of_default_scenario(0, level)
+}
+
+/// Robot `r` of the default scenario at `level`.
+pub(crate) fn robot_of_default_scenario(r: usize, level: u8) -> RobotSpec {
+    let scenario = world::scenario::paper_scenario(DEFAULT_SCENARIO).expect("the default scenario exists");
+    RobotSpec {
+        level,
+        ..scenario.robots[r].clone()
+    }
+}
+
+/// What one plan cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PlanCost {
+    pub seconds: f64,
+    pub requests: u64,
+    pub cached: u64,
+    pub sweeps: u64,
+    pub evaluations: u64,
+    pub backups: u64,
+}
+
+impl std::ops::AddAssign for PlanCost {
+    fn add_assign(&mut self, o: PlanCost) {
+        self.seconds += o.seconds;
+        self.requests += o.requests;
+        self.cached += o.cached;
+        self.sweeps += o.sweeps;
+        self.evaluations += o.evaluations;
+        self.backups += o.backups;
+    }
+}
+
+/// `robot`'s plan at `state`, and what it cost the solver.
+pub(crate) fn timed_plan<B: Backend>(
+    solver: &mut Solver<B>,
+    robot: &mut SocialRobot,
+    state: u32,
+) -> anyhow::Result<(TickPlan, PlanCost)> {
+    let (before, backups) = (solver.stats(), solver.backend().backups());
+    let started = Instant::now();
+    let plan = robot.plan(solver, state)?;
+    let seconds = started.elapsed().as_secs_f64();
+    let after = solver.stats();
+    let cost = PlanCost {
+        seconds,
+        requests: after.requests - before.requests,
+        cached: after.cached - before.cached,
+        sweeps: after.sweeps - before.sweeps,
+        evaluations: after.evaluations - before.evaluations,
+        backups: solver.backend().backups() - backups,
+    };
+    Ok((plan, cost))
 }

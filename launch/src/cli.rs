@@ -134,7 +134,7 @@ pub fn local_solver(
     layout: &Layout,
     planner: &agents::args::PlannerArgs,
 ) -> anyhow::Result<solver::Solver<Box<dyn solver::Backend>>> {
-    let backend = solver::open_backend(planner.backend, layout, planner.threads, Default::default())?;
+    let backend = solver::open_backend(planner.backend, layout, planner.backend_options())?;
     Ok(solver::Solver::new(backend, solver::solver::DEFAULT_BUDGET_BYTES))
 }
 

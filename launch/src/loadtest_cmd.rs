@@ -377,7 +377,7 @@ fn drive(
         .as_ref()
         .map_or("the small world".to_string(), |p| p.display().to_string());
     Ok(Summary::new(
-        crate::bench_cmd::cpu_model(),
+        crate::measure::cpu_model(),
         backend,
         layout,
         reports,

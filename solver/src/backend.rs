@@ -79,6 +79,11 @@ pub trait Backend {
     /// What it runs on, in more detail, for logs and benchmarks.
     fn describe(&self) -> String;
 
+    /// The GPU adapter it runs on, if it runs on one, for benchmarks.
+    fn adapter(&self) -> Option<String> {
+        None
+    }
+
     /// Solves each `(id, request)` and keeps its table under `id`. The requests
     /// of one batch are independent: none names another's table.
     fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError>;
@@ -92,8 +97,8 @@ pub trait Backend {
         states: &[u32],
     ) -> Result<(Vec<[f32; 5]>, Vec<[f32; 5]>), SolveError>;
 
-    /// A copy of table `id`: its values, one per valid state, and its policy,
-    /// five per valid state.
+    /// A copy of table `id`: its values, one per valid state (in
+    /// [`Model::valid`] order), and its policy, five per valid state.
     fn read_table(&self, id: TableId) -> Result<(Vec<f32>, Vec<f32>), SolveError>;
 
     /// The bytes table `id` occupies, if held.

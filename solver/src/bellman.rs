@@ -164,10 +164,9 @@ pub fn opponent_mass<T: Real>(psi: &[T; 5]) -> (T, T) {
     (mass, mass_err)
 }
 
-/// `Q(s, a_i)` of one action of the planning robot, from `outcomes[a_j]`,
-/// the `U` at the one or two successors of `(a_i, a_j)` (the same state
-/// twice when there is one), the other robot's distribution `psi`, its exact
-/// mass, and the action's cost.
+/// `Q(s, a_i)` of one action of the planning robot, from `expected[a_j]`,
+/// the mean `U` after `(a_i, a_j)` exactly, as `(m, m_err)` ([`expected`]),
+/// the other robot's distribution `psi`, its exact mass, and the action's cost.
 ///
 /// Written so that f32 operations alone give the accuracy of f64
 /// accumulation (WGSL has no f64, and the GPU kernels repeat this function
@@ -179,11 +178,10 @@ pub fn opponent_mass<T: Real>(psi: &[T; 5]) -> (T, T) {
 /// the large first term is formed exactly ([`two_sum`], [`two_product`]), and
 /// the second sums small differences, whose roundings are small too.
 #[inline(always)]
-pub fn q_value<T: Real>(outcomes: &[[T; 2]; 5], psi: &[T; 5], mass: (T, T), cost: T) -> T {
-    let r = expected(outcomes[0]).0;
+pub fn q_value<T: Real>(expected: &[(T, T); 5], psi: &[T; 5], mass: (T, T), cost: T) -> T {
+    let r = expected[0].0;
     let mut small = T::splat(0.0);
-    for (&pair, &p) in outcomes.iter().zip(psi) {
-        let (m, m_err) = expected(pair);
+    for (&(m, m_err), &p) in expected.iter().zip(psi) {
         small = small + (p * (m - r) + p * m_err);
     }
     let (t, t_err) = two_product(r, mass.0);
@@ -191,13 +189,19 @@ pub fn q_value<T: Real>(outcomes: &[[T; 2]; 5], psi: &[T; 5], mass: (T, T), cost
     q + (q_err + (t_err + (r * mass.1 + small)))
 }
 
-/// `m + m_err`, the mean `U` of a joint action's one or two outcomes,
-/// exactly. (With one outcome, `u + u` is exact and so is its half: `m = u`,
-/// `m_err = 0`.)
+/// `(m, m_err)`, the mean `U` of a joint action's two outcomes, exactly.
+/// With one outcome, pass it twice, or skip the sums: `u + u` is exact and so
+/// is its half, so the result is `(u, 0)` ([`single`]).
 #[inline(always)]
-fn expected<T: Real>([u1, u2]: [T; 2]) -> (T, T) {
+pub fn expected<T: Real>(u1: T, u2: T) -> (T, T) {
     let (sum, err) = two_sum(u1, u2);
     (T::splat(0.5) * sum, T::splat(0.5) * err)
+}
+
+/// [`expected`] of a joint action with one outcome, of value `u`.
+#[inline(always)]
+pub fn single<T: Real>(u: T) -> (T, T) {
+    (u, T::splat(0.0))
 }
 
 /// `Q(s, ·)` of the planning `robot` from the successors of `s`, `U` at any
@@ -208,16 +212,20 @@ pub fn q_values(succ: &Successors, robot: u8, u: impl Fn(u32) -> f32, psi: &[f32
     let mass = opponent_mass(psi);
     let mut q = [0.0; 5];
     for (a_i, q) in q.iter_mut().enumerate() {
-        let mut outcomes = [[0.0; 2]; 5];
-        for (a_j, pair) in outcomes.iter_mut().enumerate() {
+        let mut means = [(0.0, 0.0); 5];
+        for (a_j, mean) in means.iter_mut().enumerate() {
             let [s1, s2] = if robot == 0 {
                 succ[a_i * 5 + a_j]
             } else {
                 succ[a_j * 5 + a_i]
             };
-            *pair = [u(s1), u(s2)];
+            *mean = if s1 == s2 {
+                single(u(s1))
+            } else {
+                expected(u(s1), u(s2))
+            };
         }
-        *q = q_value(&outcomes, psi, mass, action_cost(a_i, move_cost));
+        *q = q_value(&means, psi, mass, action_cost(a_i, move_cost));
     }
     q
 }

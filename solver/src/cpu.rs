@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use world::Layout;
 
 use crate::backend::{Backend, SolveError, SolveStats, evaluations_between_sweeps, finished};
-use crate::bellman::{Model, Real, UNIFORM, boltzmann, mix, opponent_mass, q_value};
+use crate::bellman::{Model, Real, UNIFORM, boltzmann, expected, mix, opponent_mass, q_value, single};
 use crate::lanes::{LANES, Lanes, Words};
 use crate::moves::{FixedMoves, Greedy, LaneMoves, MoveDeltas, encode_all};
 use crate::request::{Opponent, SolveRequest, TableId};
@@ -455,7 +455,7 @@ impl ChunkSweep<'_> {
 
 /// The plain backup of [`LANES`] states: `Q` of all five own actions.
 #[inline(always)]
-fn plain_q(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lanes; 5]) -> [Lanes; 5] {
+fn plain_q(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &Psi) -> [Lanes; 5] {
     // U after every joint action that does not clash: `at[a0][a1]`.
     let mut at = [[Lanes::splat(0.0); 5]; 5];
     for (a0, row) in at.iter_mut().enumerate() {
@@ -463,25 +463,29 @@ fn plain_q(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lanes; 5
             *slot = Lanes::gather(u, &moves.target(a0, a1));
         }
     }
-    let mass = opponent_mass(psi);
     let mut q = [Lanes::splat(0.0); 5];
     for (a_i, q) in q.iter_mut().enumerate() {
-        let mut outcomes = [[Lanes::splat(0.0); 2]; 5];
-        for (a_j, pair) in outcomes.iter_mut().enumerate() {
+        let mut means = [single(Lanes::splat(0.0)); 5];
+        for (a_j, mean) in means.iter_mut().enumerate() {
             let (a0, a1) = if request.robot == 0 { (a_i, a_j) } else { (a_j, a_i) };
             let both = at[a0][a1];
-            *pair = if moves.any_clash(a0, a1) {
+            *mean = if moves.any_clash(a0, a1) {
                 // A clash: robot 0's move alone, or robot 1's.
                 let clash = moves.clashes(a0, a1);
-                [
+                expected(
                     Lanes::select(&clash, at[a0][0], both),
                     Lanes::select(&clash, at[0][a1], both),
-                ]
+                )
             } else {
-                [both, both]
+                single(both)
             };
         }
-        *q = q_value(&outcomes, psi, mass, Lanes::splat(action_cost(a_i, request.move_cost)));
+        *q = q_value(
+            &means,
+            &psi.p,
+            psi.mass,
+            Lanes::splat(action_cost(a_i, request.move_cost)),
+        );
     }
     q
 }
@@ -489,7 +493,7 @@ fn plain_q(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lanes; 5
 /// A plain sweep's new values, `max_a Q`, and the greedy action (the
 /// lowest index among ties).
 #[inline(always)]
-fn plain_backup(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lanes; 5]) -> (Lanes, [u8; LANES]) {
+fn plain_backup(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &Psi) -> (Lanes, [u8; LANES]) {
     let q = plain_q(request, moves, u, psi);
     let mut best = q[0];
     let mut actions = [0; LANES];
@@ -507,13 +511,13 @@ fn plain_backup(request: &SolveRequest, moves: &LaneMoves, u: &[f32], psi: &[Lan
 
 /// An evaluation sweep's new values: `Q` of the greedy action.
 #[inline(always)]
-fn evaluation_backup(request: &SolveRequest, fixed: &FixedMoves, u: &[f32], psi: &[Lanes; 5]) -> Lanes {
+fn evaluation_backup(request: &SolveRequest, fixed: &FixedMoves, u: &[f32], psi: &Psi) -> Lanes {
     let alone = Lanes::gather(u, &fixed.alone());
-    let mut outcomes = [[alone; 2]; 5];
-    for (a_j, pair) in outcomes.iter_mut().enumerate().skip(1) {
+    let mut means = [single(alone); 5];
+    for (a_j, mean) in means.iter_mut().enumerate().skip(1) {
         let both = Lanes::gather(u, &fixed.target(a_j));
         let clash = fixed.clashes(a_j);
-        *pair = if clash.contains(&true) {
+        *mean = if clash.contains(&true) {
             // A clash: the own move alone, or the other's; robot 0's first.
             let other = Lanes::gather(u, &fixed.other_alone(a_j));
             let (first, second) = if request.robot == 0 {
@@ -521,21 +525,31 @@ fn evaluation_backup(request: &SolveRequest, fixed: &FixedMoves, u: &[f32], psi:
             } else {
                 (other, alone)
             };
-            [Lanes::select(&clash, first, both), Lanes::select(&clash, second, both)]
+            expected(Lanes::select(&clash, first, both), Lanes::select(&clash, second, both))
         } else {
-            [both, both]
+            single(both)
         };
     }
     let cost = Lanes(fixed.actions().map(|a| action_cost(a, request.move_cost)));
-    q_value(&outcomes, psi, opponent_mass(psi), cost)
+    q_value(&means, &psi.p, psi.mass, cost)
+}
+
+/// The other robot's distribution at [`LANES`] states, and its exact mass.
+struct Psi {
+    p: [Lanes; 5],
+    mass: (Lanes, Lanes),
 }
 
 /// `ψ̄` at the [`LANES`] states from position `p`.
 #[inline(always)]
-fn lanes_of_psi(psi: Option<&[f32]>, padded: usize, p: usize) -> [Lanes; 5] {
-    match psi {
+fn lanes_of_psi(psi: Option<&[f32]>, padded: usize, p: usize) -> Psi {
+    let p = match psi {
         None => UNIFORM.map(Lanes::splat),
         Some(t) => std::array::from_fn(|a| Lanes(t[a * padded + p..a * padded + p + LANES].try_into().expect("lanes"))),
+    };
+    Psi {
+        mass: opponent_mass(&p),
+        p,
     }
 }
 

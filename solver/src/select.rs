@@ -45,13 +45,23 @@ fn real_gpu() -> Option<Gpu> {
     Gpu::open().ok().filter(Gpu::is_real_gpu)
 }
 
-/// Opens the chosen backend for `layout`: the CPU's on `threads` threads, or
-/// wgpu's within `budget`.
+/// What a backend may use of the machine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BackendOptions {
+    /// CPU threads (0: one per core).
+    pub threads: usize,
+    /// Host memory the CPU backend may hold: its tables, a batch's scratch and
+    /// the layout's data (`None`: what the machine has available).
+    pub memory_bytes: Option<u64>,
+    /// What the wgpu backend may use of the adapter.
+    pub device: DeviceBudget,
+}
+
+/// Opens the chosen backend for `layout` within `options`.
 pub fn open_backend(
     choice: BackendChoice,
     layout: &Layout,
-    threads: usize,
-    budget: DeviceBudget,
+    options: BackendOptions,
 ) -> Result<Box<dyn Backend>, SolveError> {
     let gpu = match choice {
         BackendChoice::Cpu => None,
@@ -59,8 +69,14 @@ pub fn open_backend(
         BackendChoice::Auto => real_gpu(),
     };
     Ok(match gpu {
-        Some(gpu) => Box::new(WgpuBackend::new(layout, gpu, budget)?),
-        None => Box::new(CpuBackend::new(layout, threads)?),
+        Some(gpu) => Box::new(WgpuBackend::new(layout, gpu, options.device)?),
+        None => {
+            let mut cpu = CpuBackend::new(layout, options.threads)?;
+            if options.memory_bytes.is_some() {
+                cpu.set_memory_limit(options.memory_bytes);
+            }
+            Box::new(cpu)
+        }
     })
 }
 
@@ -70,6 +86,9 @@ impl Backend for Box<dyn Backend> {
     }
     fn describe(&self) -> String {
         (**self).describe()
+    }
+    fn adapter(&self) -> Option<String> {
+        (**self).adapter()
     }
     fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
         (**self).solve_batch(jobs)

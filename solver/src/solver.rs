@@ -14,8 +14,10 @@ pub struct SolverStats {
     pub requests: u64,
     /// Of those, answered by a table already held.
     pub cached: u64,
-    /// Sweeps run by the backend.
+    /// Plain sweeps run by the backend.
     pub sweeps: u64,
+    /// Evaluation sweeps run by the backend between them.
+    pub evaluations: u64,
     /// Tables evicted for the memory budget.
     pub evicted: u64,
 }
@@ -90,6 +92,7 @@ impl<B: Backend> Solver<B> {
         for ((id, _), s) in fresh.iter().zip(&stats) {
             let bytes = self.backend.table_bytes(*id).unwrap_or(0);
             self.stats.sweeps += u64::from(s.sweeps);
+            self.stats.evaluations += u64::from(s.evaluations);
             self.entries.insert(
                 *id,
                 Entry {

@@ -1,5 +1,5 @@
 //! `lsmdp loadtest` end to end: a real solver process and client processes
-//! on the tiny world. The two tests load the same two cores, so they take
+//! on the tiny and small worlds. The two tests load the same two cores, so they take
 //! turns.
 
 use std::sync::Mutex;
@@ -81,13 +81,14 @@ fn the_solver_carries_on_when_a_client_is_killed_mid_request() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("loadtest-kill");
     let mix = dir.join("mix.toml");
-    // Level 2: the first batch (97 solves) takes seconds, so the kill lands in it.
+    // Level 2 on the small world: the first batch (97 solves) takes seconds,
+    // so the kill lands in it.
     std::fs::write(&mix, "levels = [2]\n").unwrap();
     let out = dir.join("summary.json");
     let child = spawn_lsmdp(&[
         "loadtest",
         "--layout",
-        "scenarios/layouts/tiny.toml",
+        "scenarios/layouts/small.toml",
         "--clients",
         "3",
         "--duration",

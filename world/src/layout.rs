@@ -30,14 +30,15 @@ pub struct Layout {
 
 /// The built-in layouts, shipped in `scenarios/layouts/` and compiled in so the
 /// binaries need no files at run time.
-const BUILTIN: [(&str, &str); 3] = [
+const BUILTIN: [(&str, &str); 4] = [
     ("paper", include_str!("../../scenarios/layouts/paper.toml")),
+    ("medium", include_str!("../../scenarios/layouts/medium.toml")),
     ("small", include_str!("../../scenarios/layouts/small.toml")),
     ("tiny", include_str!("../../scenarios/layouts/tiny.toml")),
 ];
 
 impl Layout {
-    /// A built-in layout by name: `paper` (10x10), `small` (5x5) or `tiny` (4x4).
+    /// A built-in layout by name: `paper` (10x10), `medium` (7x7), `small` (5x5) or `tiny` (4x4).
     pub fn builtin(name: &str) -> Option<Layout> {
         let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name)?;
         let origin = format!("scenarios/layouts/{name}.toml");

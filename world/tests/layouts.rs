@@ -4,7 +4,7 @@ use world::{DistanceTables, Goal, Layout};
 
 #[test]
 fn shipped_layouts_load_from_their_files() {
-    for (name, size) in [("paper", 10), ("small", 5), ("tiny", 4)] {
+    for (name, size) in [("paper", 10), ("medium", 7), ("small", 5), ("tiny", 4)] {
         let path = format!("{}/../scenarios/layouts/{name}.toml", env!("CARGO_MANIFEST_DIR"));
         let l = Layout::load(std::path::Path::new(&path)).unwrap();
         assert_eq!((l.width(), l.height()), (size, size));
@@ -29,7 +29,7 @@ fn paper_layout_is_design_md() {
 
 #[test]
 fn every_goal_is_reachable_from_every_shipped_start() {
-    for name in ["paper", "small", "tiny"] {
+    for name in ["paper", "medium", "small", "tiny"] {
         let l = Layout::builtin(name).unwrap();
         let d = DistanceTables::new(&l);
         let s = l.start();

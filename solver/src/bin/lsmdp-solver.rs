@@ -12,7 +12,10 @@ use bus_schemas::{
 use clap::Parser;
 use solver::gpu::DeviceBudget;
 use solver::queue::FairQueue;
-use solver::{Backend, BackendChoice, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId, open_backend};
+use solver::{
+    Backend, BackendChoice, BackendOptions, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId,
+    open_backend,
+};
 use world::Layout;
 
 /// The shared value-iteration server.
@@ -37,6 +40,9 @@ struct Args {
     /// Batches that may wait; beyond, a client is answered busy at once.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
     queue_capacity: u32,
+    /// Host memory the CPU backend may hold (tables, a batch's scratch, the layout's data), in MiB [default: what the machine has available].
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    memory_mib: Option<u64>,
     /// Device memory the wgpu backend may hold, in MiB [default: whatever the adapter can allocate].
     #[arg(long, value_name = "MIB")]
     gpu_memory_mib: Option<u64>,
@@ -70,10 +76,13 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         open_backend(
             args.backend,
             &layout,
-            args.threads,
-            DeviceBudget {
-                binding_bytes: None,
-                memory_bytes: args.gpu_memory_mib.map(|m| m << 20),
+            BackendOptions {
+                threads: args.threads,
+                memory_bytes: args.memory_mib.map(|m| m << 20),
+                device: DeviceBudget {
+                    binding_bytes: None,
+                    memory_bytes: args.gpu_memory_mib.map(|m| m << 20),
+                },
             },
         )?,
         args.budget_mib << 20,

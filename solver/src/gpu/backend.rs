@@ -642,6 +642,10 @@ impl Backend for WgpuBackend {
         "wgpu"
     }
 
+    fn adapter(&self) -> Option<String> {
+        Some(self.gpu.describe())
+    }
+
     fn describe(&self) -> String {
         match self.slices.len() {
             1 => format!("wgpu on {}", self.gpu.describe()),
