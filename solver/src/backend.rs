@@ -5,6 +5,7 @@ use thiserror::Error;
 
 use crate::bellman::Model;
 use crate::request::{SolveRequest, TableId};
+use crate::reward::GAMMA;
 
 /// Why a solve could not be done.
 #[derive(Clone, Debug, PartialEq, Error)]
@@ -56,13 +57,22 @@ impl SolveStats {
 ///
 /// A request with `tol = 0` can never converge: it asks for exactly
 /// `max_sweeps` plain sweeps (benchmarks, checks against a reference), and
-/// gets them with no evaluations between.
+/// gets them with no evaluations between, from zero ([`cold_start`]).
 pub fn evaluations_between_sweeps(request: &SolveRequest) -> u32 {
     if request.tol > 0.0 { EVALUATIONS } else { 0 }
 }
 
 /// `k` of [`evaluations_between_sweeps`], measured (see ARCHITECTURE.md, Numerics).
 const EVALUATIONS: u32 = 16;
+
+/// The value a solve with no warm start gives a state before the first
+/// sweep, from the state's reward `R̂`: `R̂ / (1 − γ)`, its reward kept for
+/// ever, which is nearer the fixed point than zero (values are tens, not
+/// zero) and saves a quarter of a cold level-0 solve's sweeps. A plain solve
+/// (`tol = 0`) starts from zero, as a reference iteration does.
+pub fn cold_start(request: &SolveRequest, reward: f32) -> f32 {
+    if request.tol > 0.0 { reward / (1.0 - GAMMA) } else { 0.0 }
+}
 
 /// Whether a solve is over after a plain sweep.
 pub fn finished(request: &SolveRequest, stats: &SolveStats) -> bool {

@@ -15,7 +15,7 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 use world::Layout;
 
-use crate::backend::{Backend, SolveError, SolveStats, evaluations_between_sweeps, finished};
+use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps, finished};
 use crate::bellman::{Model, Real, UNIFORM, boltzmann, expected, mix, opponent_mass, q_value, single};
 use crate::lanes::{LANES, Lanes, Words};
 use crate::moves::{FixedMoves, Greedy, LaneMoves, MoveDeltas, encode_all};
@@ -224,13 +224,13 @@ impl CpuBackend {
     /// A job's starting buffers.
     fn job<'a>(&self, request: &'a SolveRequest, psi: Option<&'a [f32]>) -> Job<'a> {
         let padded = self.states.len();
+        let rewards = self.rewards(&request.reward);
         let mut values = match request.warm_start {
             Some(id) => self.tables[&id].values.clone(),
-            None => vec![0.0; padded],
+            None => rewards.iter().map(|&r| cold_start(request, r)).collect(),
         };
         values.resize(padded, values.last().copied().unwrap_or(0.0));
         let dense = self.model.layout().num_states() as usize;
-        let rewards = self.rewards(&request.reward);
         let mut u = vec![0.0f32; dense];
         split_dense(&mut u, &self.chunk_starts)
             .into_par_iter()

@@ -14,7 +14,7 @@ use wgpu::util::DeviceExt;
 use world::Layout;
 
 use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
-use crate::backend::{Backend, SolveError, SolveStats, evaluations_between_sweeps};
+use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps};
 use crate::bellman::{Model, UNIFORM, mix};
 use crate::request::{Opponent, SolveRequest, TableId};
 use crate::reward::{BETA, GAMMA};
@@ -295,14 +295,20 @@ impl WgpuBackend {
     }
 
     /// `R̂` of `reward` at every valid state, as the CPU backend computes it.
-    fn rewards(&self, reward: &[f32; 6]) -> wgpu::Buffer {
+    /// `R̂` of `request`'s reward at every valid state, as the CPU backend
+    /// computes it, and the values a cold solve starts from.
+    fn rewards(&self, request: &SolveRequest) -> (wgpu::Buffer, wgpu::Buffer) {
         let r: Vec<f32> = self
             .model
             .valid()
             .par_iter()
-            .map(|&s| self.model.state_reward(reward, s))
+            .map(|&s| self.model.state_reward(&request.reward, s))
             .collect();
-        self.gpu.storage("rewards", bytemuck::cast_slice(&r))
+        let start: Vec<f32> = r.iter().map(|&r| cold_start(request, r)).collect();
+        (
+            self.gpu.storage("rewards", bytemuck::cast_slice(&r)),
+            self.gpu.storage("values", bytemuck::cast_slice(&start)),
+        )
     }
 
     /// Rows `positions` of a `width`-per-state buffer, read back.
@@ -357,13 +363,14 @@ impl WgpuBackend {
         self.check_memory(request, pending)?;
         let n = self.model.valid().len();
         let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let (rewards, values) = self.rewards(request);
         let scratch = Scratch {
             request,
             u: self.buffer("u", self.model.layout().num_states() as usize),
-            values: self.buffer("values", n),
+            values,
             psi: (request.opponent != Opponent::Uniform).then(|| self.buffer("psi", n * 5)),
             residual: self.buffer("residual", SWEEPS_PER_SUBMISSION as usize),
-            rewards: self.rewards(&request.reward),
+            rewards,
             actions: self.buffer("actions", n),
             policy: self.buffer("policy", n * 5),
         };
