@@ -121,6 +121,82 @@ fn bench_prints_throughput_and_the_machine() {
 }
 
 #[test]
+fn bench_json_has_every_figure() {
+    let out = stdout(&[
+        "bench",
+        "solver",
+        "--layout",
+        TINY,
+        "--level",
+        "1",
+        "--threads",
+        "1",
+        "--backend",
+        "cpu",
+        "--json",
+    ]);
+    assert_eq!(out.lines().count(), 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for key in [
+        "layout",
+        "states",
+        "valid_states",
+        "level",
+        "requests",
+        "solves",
+        "cached",
+        "sweeps",
+        "evaluations",
+        "backups",
+        "seconds",
+        "backups_per_s",
+        "peak_rss_mib",
+        "backend",
+        "adapter",
+        "threads",
+        "cpu",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing: {out}");
+    }
+    assert_eq!(v["layout"], TINY);
+    assert_eq!((v["states"].as_u64(), v["level"].as_u64()), (Some(65_536), Some(1)));
+    // A level-1 tick 0: 48 hypotheses over 3 goal pairs, and the robot's own.
+    assert_eq!((v["requests"].as_u64(), v["solves"].as_u64()), (Some(49), Some(4)));
+    assert_eq!(v["cached"].as_u64(), Some(45));
+    assert_eq!((v["backend"].as_str(), v["threads"].as_u64()), (Some("cpu"), Some(1)));
+    assert!(v["adapter"].is_null());
+    assert!(v["backups"].as_u64().unwrap() > 0 && v["backups_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["peak_rss_mib"].as_f64().unwrap() > 1.0);
+}
+
+#[test]
+fn a_solve_over_the_memory_limit_fails_in_one_line() {
+    let out = common::lsmdp(&[
+        "solve",
+        "--robot",
+        "0",
+        "--goals",
+        "water_tree",
+        "--level",
+        "0",
+        "--state",
+        "0,4,4,4,1,2,3,2",
+        "--backend",
+        "cpu",
+        "--memory-mib",
+        "1",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(
+        err.trim_end(),
+        "lsmdp: error: out of memory: a solve needs 8.5 MiB of host memory; 2.0 MiB are held by 0 tables \
+         and the layout, of a 1.0 MiB limit (--memory-mib)"
+    );
+    rejected_with(&["solve", "--memory-mib", "0"], "--memory-mib");
+}
+
+#[test]
 fn bad_input_to_play() {
     rejected_with(&["play", "--scenario", "181"], "unknown scenario 181");
     rejected_with(&["play", "--levels", "4,1"], "level 4 is outside 0..3");

@@ -176,7 +176,7 @@ impl CpuBackend {
                     return Ok(k);
                 }
                 return Err(SolveError::OutOfMemory(format!(
-                    "a solve needs {} MiB of host memory; {} MiB are held by {} tables and the layout, of a {} MiB limit",
+                    "a solve needs {} MiB of host memory; {} MiB are held by {} tables and the layout, of a {} MiB limit (--memory-mib)",
                     mib(need),
                     mib(held),
                     self.tables.len(),

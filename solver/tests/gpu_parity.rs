@@ -1,7 +1,8 @@
 //! The wgpu backend's tables equal the CPU backend's bit for bit, on lavapipe
 //! or a real GPU: cold and warm solves, uniform and mixed opponents, levels 0,
 //! 1 and 2, tiny and small worlds, stopping at the planner's tolerance (equal
-//! residuals stop both after the same sweep). Both backends do the same f32
+//! residuals stop both after the same plain sweep), with the same modified
+//! policy iteration (the same evaluation sweeps between). Both backends do the same f32
 //! operations in the same order (`solver::bellman`), so any difference is a
 //! bug: a kernel out of step with the Rust, or a shader compiler rewriting
 //! arithmetic that `vi.wgsl`'s `keep` should have fenced off.
@@ -41,14 +42,15 @@ fn both(cpu: &mut CpuBackend, gpu: &mut WgpuBackend, r: &SolveRequest, label: &s
     let a = cpu.solve_batch(&[(id, r)]).unwrap()[0];
     let b = gpu.solve_batch(&[(id, r)]).unwrap()[0];
     assert_eq!(
-        (a.sweeps, a.residual.to_bits()),
-        (b.sweeps, b.residual.to_bits()),
-        "{label}: sweeps and residual"
+        (a.sweeps, a.evaluations, a.residual.to_bits()),
+        (b.sweeps, b.evaluations, b.residual.to_bits()),
+        "{label}: sweeps, evaluations and residual"
     );
     assert!(
-        a.sweeps > 1 && a.sweeps < r.max_sweeps,
-        "{label}: converged in {} sweeps",
-        a.sweeps
+        a.sweeps > 1 && a.sweeps < r.max_sweeps && a.evaluations > 0,
+        "{label}: converged in {} sweeps and {} evaluations",
+        a.sweeps,
+        a.evaluations
     );
     let (va, pa) = cpu.read_table(id).unwrap();
     let (vb, pb) = gpu.read_table(id).unwrap();
@@ -171,11 +173,23 @@ fn a_batch_of_solves_run_together_equals_the_cpu() {
             None,
             1e-3,
         ),
+        // Stopped by the sweep cap, across submissions: no evaluations after the last.
+        SolveRequest {
+            max_sweeps: 6,
+            ..request(
+                1,
+                Reward::physical(&[Goal::WaterTree], 1),
+                Opponent::Uniform,
+                None,
+                1e-6,
+            )
+        },
     ];
     let jobs: Vec<(TableId, &SolveRequest)> = batch.iter().map(|r| (r.table_id(), r)).collect();
     let a = cpu.solve_batch(&jobs).unwrap();
     let b = wgpu.solve_batch(&jobs).unwrap();
-    assert_eq!(a, b, "sweeps and residuals");
+    assert_eq!(a, b, "sweeps, evaluations and residuals");
+    assert_eq!((a[3].sweeps, a[3].evaluations), (6, 5 * 16), "{:?}", a[3]);
     for (k, (id, _)) in jobs.iter().enumerate() {
         let (va, pa) = cpu.read_table(*id).unwrap();
         let (vb, pb) = wgpu.read_table(*id).unwrap();
