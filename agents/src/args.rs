@@ -3,6 +3,7 @@
 
 use clap::ValueEnum;
 use solver::reward::{BETA, GAMMA, MOVE_COST};
+use solver::solver::DEFAULT_BUDGET_BYTES;
 use solver::{BackendChoice, BackendOptions};
 use world::record::Parameters;
 
@@ -27,6 +28,9 @@ pub struct PlannerArgs {
     /// Host memory the CPU backend may hold (tables, a batch's scratch, the layout's data), in MiB [default: what the machine has available].
     #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
     pub memory_mib: Option<u64>,
+    /// Solved tables the solver keeps for warm starts and repeats, in MiB; the least recently used beyond it are dropped [default: 2048; bench scaling: half of --memory-mib].
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    pub cache_mib: Option<u64>,
 }
 
 /// Pruning flags (`play` and `run`; `solve` is exact; the `[pruning]` of launch files).
@@ -50,6 +54,7 @@ impl Default for PlannerArgs {
             threads: 0,
             backend: BackendChoice::Auto,
             memory_mib: None,
+            cache_mib: None,
         }
     }
 }
@@ -107,7 +112,16 @@ impl PlannerArgs {
         if let Some(mib) = self.memory_mib {
             args.extend(["--memory-mib".into(), mib.to_string()]);
         }
+        if let Some(mib) = self.cache_mib {
+            args.extend(["--cache-mib".into(), mib.to_string()]);
+        }
         args
+    }
+
+    /// The bytes of solved tables the solver keeps, by `--cache-mib`.
+    pub fn cache_bytes(&self) -> usize {
+        self.cache_mib
+            .map_or(DEFAULT_BUDGET_BYTES, |m| usize::try_from(m << 20).unwrap_or(usize::MAX))
     }
 
     /// What the solver may use of the machine, by these flags.

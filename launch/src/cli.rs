@@ -135,7 +135,7 @@ pub fn local_solver(
     planner: &agents::args::PlannerArgs,
 ) -> anyhow::Result<solver::Solver<Box<dyn solver::Backend>>> {
     let backend = solver::open_backend(planner.backend, layout, planner.backend_options())?;
-    Ok(solver::Solver::new(backend, solver::solver::DEFAULT_BUDGET_BYTES))
+    Ok(solver::Solver::new(backend, planner.cache_bytes()))
 }
 
 /// Parses `X,Y` into two integers (checked against a layout later).

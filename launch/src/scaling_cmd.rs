@@ -12,6 +12,7 @@ use std::time::Instant;
 use agents::SocialRobot;
 use agents::args::{PlannerArgs, PruneArgs};
 use solver::Backend;
+use solver::cpu::available_memory;
 use world::{Episode, Layout};
 
 use crate::bench_cmd::{PlanCost, robot_of_default_scenario, timed_plan};
@@ -62,8 +63,14 @@ struct Found {
     backend: String,
 }
 
-pub(crate) fn run(args: ScalingArgs) -> anyhow::Result<()> {
+pub(crate) fn run(mut args: ScalingArgs) -> anyhow::Result<()> {
     let warm_ticks = args.warm_ticks.unwrap_or(if args.quick { 2 } else { 5 });
+    // A table cache that holds a tick's tables and the last tick's (its warm
+    // starts) on every world: half the memory the solver may use.
+    if args.planner.cache_mib.is_none() {
+        let memory = args.planner.memory_mib.map(|m| m << 20).or_else(available_memory);
+        args.planner.cache_mib = memory.map(|bytes| (bytes / 2) >> 20);
+    }
     let rows = rows(args.quick);
     let own_peaks = reset_peak_memory();
     emit(&format!(
@@ -89,8 +96,9 @@ pub(crate) fn run(args: ScalingArgs) -> anyhow::Result<()> {
     }
     progress("");
     emit(&format!(
-        "\n{backend} on {}; warm ticks: mean of {warm_ticks} after tick 0; {:.0} s in all\n",
+        "\n{backend} on {}; table cache {} MiB; warm ticks: mean of {warm_ticks} after tick 0; {:.0} s in all\n",
         cpu_model(),
+        args.planner.cache_bytes() >> 20,
         started.elapsed().as_secs_f64()
     ))?;
     Ok(())

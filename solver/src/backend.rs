@@ -25,6 +25,31 @@ pub enum SolveError {
     Unavailable(String),
 }
 
+/// The one line refusing a solve that would take a backend past its memory
+/// limit: what it needs, what is held, and the limit, in MiB, of `memory`
+/// (host or device), set by `flag`.
+pub(crate) fn over_memory_limit(
+    need: u64,
+    held: u64,
+    tables: usize,
+    limit: u64,
+    memory: &str,
+    flag: &str,
+) -> SolveError {
+    SolveError::OutOfMemory(format!(
+        "a solve needs {} MiB of {memory} memory; {} MiB are held by {tables} tables and the layout, \
+         of a {} MiB limit ({flag})",
+        mib(need),
+        mib(held),
+        mib(limit)
+    ))
+}
+
+/// Mebibytes, for messages.
+pub(crate) fn mib(bytes: u64) -> String {
+    format!("{:.1}", bytes as f64 / f64::from(1 << 20))
+}
+
 /// How a backend's solve went.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveStats {

@@ -15,7 +15,9 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 use world::Layout;
 
-use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps, finished};
+use crate::backend::{
+    Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps, finished, over_memory_limit,
+};
 use crate::bellman::{Model, Real, UNIFORM, boltzmann, expected, mix, opponent_mass, q_value, single};
 use crate::lanes::{LANES, Lanes, Words};
 use crate::moves::{FixedMoves, Greedy, LaneMoves, MoveDeltas, encode_all};
@@ -175,13 +177,14 @@ impl CpuBackend {
                 if k > 0 {
                     return Ok(k);
                 }
-                return Err(SolveError::OutOfMemory(format!(
-                    "a solve needs {} MiB of host memory; {} MiB are held by {} tables and the layout, of a {} MiB limit (--memory-mib)",
-                    mib(need),
-                    mib(held),
+                return Err(over_memory_limit(
+                    need,
+                    held,
                     self.tables.len(),
-                    mib(limit)
-                )));
+                    limit,
+                    "host",
+                    "--memory-mib",
+                ));
             }
             bytes += need;
             if r.opponent != Opponent::Uniform && !mixtures.contains(&&r.opponent) {
@@ -568,11 +571,6 @@ fn split_dense<'a>(mut u: &'a mut [f32], starts: &[usize]) -> Vec<&'a mut [f32]>
 /// `Σ_h w_h ψ_h(·|s)` at valid position `pos`, summed in the mixture's order.
 fn mix_at(tables: &[(f32, &Table)], pos: usize) -> [f32; 5] {
     mix(tables.iter().map(|(w, t)| (*w, &t.policy[pos * 5..pos * 5 + 5])))
-}
-
-/// Mebibytes, for messages.
-pub(crate) fn mib(bytes: u64) -> String {
-    format!("{:.1}", bytes as f64 / f64::from(1 << 20))
 }
 
 /// The memory this machine has available now (Linux's `MemAvailable`), if known.

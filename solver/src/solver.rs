@@ -38,7 +38,8 @@ pub struct Solver<B: Backend> {
     stats: SolverStats,
 }
 
-/// The default table-memory budget: 2 GiB.
+/// The default table-memory budget: 2 GiB (about 500 small-world tables, 20
+/// medium-world ones, one of the paper world's).
 pub const DEFAULT_BUDGET_BYTES: usize = 2 << 30;
 
 impl<B: Backend> Solver<B> {
@@ -69,9 +70,23 @@ impl<B: Backend> Solver<B> {
         self.entries.values().map(|e| e.bytes).sum()
     }
 
-    /// Answers a batch of independent requests, in order.
+    /// Answers a batch of independent requests, in order. A warm start is
+    /// a hint: one no longer held (evicted, or lost with a restarted solver)
+    /// is dropped and that solve starts cold, its answer naming the table of
+    /// the request without it. A mixture of unknown tables is an error.
     pub fn solve_batch(&mut self, requests: &[SolveRequest]) -> Result<Vec<SolveResult>, SolveError> {
         self.clock += 1;
+        let requests: Vec<SolveRequest> = requests
+            .iter()
+            .map(|r| match r.warm_start {
+                Some(id) if !self.entries.contains_key(&id) => SolveRequest {
+                    warm_start: None,
+                    ..r.clone()
+                },
+                _ => r.clone(),
+            })
+            .collect();
+        let requests = &requests[..];
         let ids: Vec<TableId> = requests.iter().map(SolveRequest::table_id).collect();
         for r in requests {
             self.touch_inputs(r)?;

@@ -49,9 +49,19 @@ fn unknown_tables_are_refused() {
     let (mut solver, s) = setup(usize::MAX);
     let r = request(Goal::WaterTree, Opponent::Mixture(vec![(1.0, TableId(42))]), s);
     assert_eq!(solver.solve_batch(&[r]), Err(SolveError::UnknownTable(42)));
-    let mut warm = request(Goal::WaterTree, Opponent::Uniform, s);
+}
+
+#[test]
+fn a_warm_start_no_longer_held_is_a_cold_start() {
+    let (mut solver, s) = setup(usize::MAX);
+    let cold = request(Goal::WaterTree, Opponent::Uniform, s);
+    let mut warm = cold.clone();
     warm.warm_start = Some(TableId(7));
-    assert_eq!(solver.solve_batch(&[warm]), Err(SolveError::UnknownTable(7)));
+    let answer = solver.solve_batch(&[warm]).unwrap().remove(0);
+    assert_eq!(answer.table, cold.table_id());
+    assert!(!answer.cached);
+    // The cold request is now answered from the cache.
+    assert!(solver.solve_batch(&[cold]).unwrap()[0].cached);
 }
 
 #[test]

@@ -6,22 +6,11 @@
 //! On the tiny world a solve needs 1.0 MiB (its scratch and its table; 1.4
 //! against a mixture), a table holds 0.4, and the layout's data 0.2.
 
-use solver::reward::MOVE_COST;
-use solver::{Backend, CpuBackend, Opponent, Reward, SolveError, SolveRequest, Solver, TableId};
-use world::{Goal, Layout};
+mod common;
 
-fn request(goal: Goal, opponent: Opponent) -> SolveRequest {
-    SolveRequest {
-        robot: 1,
-        reward: Reward::physical(&[goal], 1).to_f32(),
-        move_cost: MOVE_COST,
-        opponent,
-        warm_start: None,
-        tol: 1e-2,
-        max_sweeps: 20,
-        query_states: Vec::new(),
-    }
-}
+use common::request;
+use solver::{Backend, CpuBackend, Opponent, SolveError, SolveRequest, Solver, TableId};
+use world::{Goal, Layout};
 
 /// A backend on the tiny world that may hold `mib` MiB.
 fn backend(mib: f64) -> CpuBackend {

@@ -2,23 +2,12 @@
 //! it is refused with one line, and the caching [`Solver`] makes room by
 //! evicting the tables the batch does not use.
 
-use solver::gpu::{DeviceBudget, Gpu, WgpuBackend};
-use solver::reward::MOVE_COST;
-use solver::{Opponent, Reward, SolveError, SolveRequest, Solver};
-use world::{Goal, Layout};
+mod common;
 
-fn request(goal: Goal, opponent: Opponent) -> SolveRequest {
-    SolveRequest {
-        robot: 1,
-        reward: Reward::physical(&[goal], 1).to_f32(),
-        move_cost: MOVE_COST,
-        opponent,
-        warm_start: None,
-        tol: 1e-2,
-        max_sweeps: 20,
-        query_states: Vec::new(),
-    }
-}
+use common::request;
+use solver::gpu::{DeviceBudget, Gpu, WgpuBackend};
+use solver::{Opponent, SolveError, Solver};
+use world::{Goal, Layout};
 
 /// A solver on the tiny world whose backend may hold `mib` MiB.
 fn solver(mib: f64) -> Option<Solver<WgpuBackend>> {
@@ -62,7 +51,8 @@ fn a_full_device_evicts_unused_tables_then_refuses_in_one_line() {
     let line = refused.to_string();
     assert!(
         line.starts_with(
-            "out of memory: a solve needs 1.1 MiB of device memory; 0.5 MiB are held by 1 tables, of a 1.2 MiB limit"
+            "out of memory: a solve needs 1.1 MiB of device memory; 0.5 MiB are held by 1 tables and the layout, \
+             of a 1.2 MiB limit (--gpu-memory-mib)"
         ),
         "{line}"
     );
@@ -81,9 +71,9 @@ fn a_solve_larger_than_the_device_is_refused_and_nothing_is_kept() {
         .solve_batch(&[request(Goal::WaterTree, Opponent::Uniform)])
         .unwrap_err();
     assert!(
-        refused
-            .to_string()
-            .contains("a solve needs 0.8 MiB of device memory; 0.1 MiB are held by 0 tables, of a 0.5 MiB limit"),
+        refused.to_string().contains(
+            "a solve needs 0.8 MiB of device memory; 0.1 MiB are held by 0 tables and the layout, of a 0.5 MiB limit"
+        ),
         "{refused}"
     );
     assert_eq!(solver.table_bytes(), 0);

@@ -31,9 +31,9 @@ struct Args {
     /// Solver threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Table memory budget in MiB.
-    #[arg(long, default_value_t = 2048)]
-    budget_mib: usize,
+    /// Solved tables kept for warm starts and repeats, in MiB; the least recently used beyond it are dropped.
+    #[arg(long, default_value_t = 2048, value_parser = clap::value_parser!(u64).range(1..))]
+    cache_mib: u64,
     /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
@@ -85,15 +85,15 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 },
             },
         )?,
-        args.budget_mib << 20,
+        usize::try_from(args.cache_mib << 20).unwrap_or(usize::MAX),
     );
     let _hello = bus.say_hello(Role::Solver, 0)?;
     eprintln!(
-        "lsmdp-solver: serving {}x{} on {}, budget {} MiB",
+        "lsmdp-solver: serving {}x{} on {}, table cache {} MiB",
         layout.width(),
         layout.height(),
         solver.backend().describe(),
-        args.budget_mib
+        args.cache_mib
     );
     let mut queue: FairQueue<ClientId, ActiveSolve> = FairQueue::new(args.queue_capacity as usize);
     let mut counts = Counts::default();

@@ -14,7 +14,7 @@ use wgpu::util::DeviceExt;
 use world::Layout;
 
 use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
-use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps};
+use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps, mib, over_memory_limit};
 use crate::bellman::{Model, UNIFORM, mix};
 use crate::request::{Opponent, SolveRequest, TableId};
 use crate::reward::{BETA, GAMMA};
@@ -123,11 +123,6 @@ struct Params {
 
 fn gpu_error(e: GpuError) -> SolveError {
     SolveError::Unavailable(e.to_string())
-}
-
-/// Mebibytes, for messages.
-fn mib(bytes: u64) -> String {
-    format!("{:.1}", bytes as f64 / f64::from(1 << 20))
 }
 
 impl WgpuBackend {
@@ -346,13 +341,14 @@ impl WgpuBackend {
         };
         let (need, held) = (self.bytes_needed(request), self.memory_in_use() + pending);
         if held + need > limit {
-            return Err(SolveError::OutOfMemory(format!(
-                "a solve needs {} MiB of device memory; {} MiB are held by {} tables, of a {} MiB limit",
-                mib(need),
-                mib(held),
+            return Err(over_memory_limit(
+                need,
+                held,
                 self.tables.len(),
-                mib(limit)
-            )));
+                limit,
+                "device",
+                "--gpu-memory-mib",
+            ));
         }
         Ok(())
     }
