@@ -4,7 +4,7 @@
 //! `crate::loadtest`, or with `--sweep-clients` one line per client count.
 
 use std::fs::File;
-use std::io::{IsTerminal, Read};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Process, ExitCode, Stdio};
 use std::time::{Duration, Instant};
@@ -301,7 +301,9 @@ fn drive(
         }
         let child = command
             .stdin(Stdio::null())
-            .stdout(Stdio::piped())
+            // The report goes to a file, not a pipe: a pipe read only after the
+            // client exits fills (64 KiB of latencies) and blocks the client.
+            .stdout(File::create(work.join(format!("client-{k}.json")))?)
             .stderr(File::create(work.join(format!("client-{k}.log")))?)
             .spawn()
             .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))?;
@@ -331,10 +333,13 @@ fn drive(
                 let _ = child.kill();
             }
             let Some(status) = child.try_wait()? else { continue };
-            let mut out = String::new();
-            child.stdout.take().map(|mut o| o.read_to_string(&mut out));
             let report = if status.success() {
-                serde_json::from_str::<ClientReport>(out.trim()).map_err(|e| format!("an unreadable report: {e}"))
+                std::fs::read_to_string(work.join(format!("client-{k}.json")))
+                    .map_err(|e| format!("an unreadable report: {e}"))
+                    .and_then(|out| {
+                        serde_json::from_str::<ClientReport>(out.trim())
+                            .map_err(|e| format!("an unreadable report: {e}"))
+                    })
             } else {
                 Err(format!(
                     "{}; see {}",

@@ -73,8 +73,8 @@ pub(crate) fn run(args: SolveArgs) -> anyhow::Result<()> {
         .map(|a| format!("{} {:.6}", a.name(), plan.q[a.index()]))
         .collect();
     Ok(emit(&format!(
-        "Q: {}\nV = {:.6}, action {} ({}), own solve {} sweeps, residual {:.2e}\n\
-         {} solves in all ({} answered from cache), {} sweeps\n",
+        "Q: {}\nV = {:.6}, action {} ({}), own solve {} plain sweeps, residual {:.2e}\n\
+         {} solves in all ({} answered from cache), {} plain sweeps and {} evaluation sweeps\n",
         q.join(", "),
         out.v,
         out.action,
@@ -83,7 +83,8 @@ pub(crate) fn run(args: SolveArgs) -> anyhow::Result<()> {
         plan.residual,
         stats.requests,
         stats.cached,
-        stats.sweeps
+        stats.sweeps,
+        stats.evaluations
     ))?)
 }
 
