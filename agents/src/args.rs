@@ -17,19 +17,19 @@ pub struct PlannerArgs {
     #[arg(long, default_value_t = PlannerConfig::default().tol, value_parser = parse_tol)]
     pub tol: f32,
     /// ... or after this many sweeps.
-    #[arg(long, default_value_t = PlannerConfig::default().max_sweeps, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = PlannerConfig::default().max_sweeps, value_parser = parse_max_sweeps)]
     pub max_sweeps: u32,
-    /// Solver threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// Solver threads (0: one per core; at most the machine's cores).
+    #[arg(long, default_value_t = 0, value_parser = solver::parse_threads)]
     pub threads: usize,
     /// The solver backend: auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
     /// Host memory the CPU backend may hold (tables, a batch's scratch, the layout's data), in MiB [default: what the machine has available].
-    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     pub memory_mib: Option<u64>,
-    /// Solved tables the solver keeps for warm starts and repeats, in MiB; the least recently used beyond it are dropped [default: 2048; bench scaling: half of --memory-mib].
-    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    /// Solved tables the solver keeps for warm starts and repeats, in MiB; the least recently used beyond it are dropped [default: 2048; bench scaling: half of the memory limit].
+    #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     pub cache_mib: Option<u64>,
 }
 
@@ -41,7 +41,7 @@ pub struct PruneArgs {
     #[arg(long, default_value_t = PlannerConfig::default().prune_threshold, value_parser = parse_probability)]
     pub prune: f64,
     /// At most this many hypotheses per belief node are kept (ties at the cut too; 48 = all).
-    #[arg(long, default_value_t = PlannerConfig::default().top_k as u64, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = PlannerConfig::default().top_k as u64, value_parser = parse_top_k)]
     pub top_k: u64,
 }
 
@@ -86,6 +86,21 @@ impl PlannerArgs {
                 ..exact
             },
         }
+    }
+
+    /// Checks values that did not come through the flags' parsers (a launch
+    /// file's `[planner]`) by the same rules.
+    pub fn check(&self) -> Result<(), String> {
+        let field = |name: &str, e: String| format!("[planner] {name}: {e}");
+        parse_tol(&self.tol.to_string()).map_err(|e| field("tol", e))?;
+        parse_max_sweeps(&self.max_sweeps.to_string()).map_err(|e| field("max_sweeps", e))?;
+        solver::parse_threads(&self.threads.to_string()).map_err(|e| field("threads", e))?;
+        for (name, mib) in [("memory_mib", self.memory_mib), ("cache_mib", self.cache_mib)] {
+            if let Some(m) = mib {
+                solver::parse_mib(&m.to_string()).map_err(|e| field(name, e))?;
+            }
+        }
+        Ok(())
     }
 
     /// The flags again, as arguments for a child process.
@@ -135,6 +150,14 @@ impl PlannerArgs {
 }
 
 impl PruneArgs {
+    /// Checks values that did not come through the flags' parsers (a launch
+    /// file's `[pruning]`) by the same rules.
+    pub fn check(&self) -> Result<(), String> {
+        parse_probability(&self.prune.to_string()).map_err(|e| format!("[pruning] prune: {e}"))?;
+        parse_top_k(&self.top_k.to_string()).map_err(|e| format!("[pruning] top_k: {e}"))?;
+        Ok(())
+    }
+
     /// The flags again, as arguments for a child process.
     pub fn to_args(&self) -> Vec<String> {
         vec![
@@ -166,6 +189,20 @@ fn parse_tol(text: &str) -> Result<f32, String> {
     match text.parse::<f32>() {
         Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
         _ => Err(format!("`{text}` is not a tolerance (a number >= 0)")),
+    }
+}
+
+fn parse_max_sweeps(text: &str) -> Result<u32, String> {
+    match text.parse::<u32>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("`{text}` is not a sweep count (1 or more)")),
+    }
+}
+
+fn parse_top_k(text: &str) -> Result<u64, String> {
+    match text.parse::<u64>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("`{text}` is not a hypothesis count (1 or more)")),
     }
 }
 

@@ -6,6 +6,11 @@ use std::process::ExitCode;
 /// The exit code of a rejected command line.
 pub const USAGE_ERROR: u8 = 2;
 
+/// The exit code of a process that stopped on something a restart would meet
+/// again (the solver refused its requests as too big): the launcher does not
+/// restart it, and ends the run with its reason.
+pub const CANNOT_GO_ON: u8 = 4;
+
 /// Parses `A` from the process's arguments, or says why not and gives the exit code.
 pub fn parse_args<A: clap::Parser>(program: &str) -> Result<A, ExitCode> {
     A::try_parse().map_err(|err| {

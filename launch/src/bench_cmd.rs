@@ -54,13 +54,13 @@ pub(crate) struct SolverArgs {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     sweeps: Option<u32>,
     /// CPU threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = solver::parse_threads)]
     threads: usize,
     /// Which backend to time.
     #[arg(long, value_enum, default_value_t = BenchBackend::Auto)]
     backend: BenchBackend,
     /// Host memory the CPU backend may hold, in MiB [default: what the machine has available].
-    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     memory_mib: Option<u64>,
     /// Print one JSON object per backend timed instead of text.
     #[arg(long)]
@@ -138,7 +138,8 @@ struct SolverBenchResult {
     peak_rss_mib: Option<f64>,
     backend: &'static str,
     adapter: Option<String>,
-    threads: usize,
+    /// CPU threads (null for the wgpu backend).
+    threads: Option<usize>,
     cpu: String,
     #[serde(skip)]
     describe: String,
@@ -148,7 +149,8 @@ impl SolverBenchResult {
     fn text(&self) -> String {
         format!(
             "{}: layout {}, {} states ({} valid); set-up {:.2} s\n  \
-             level {}: {} solves ({} from cache), {} sweeps and {} evaluations, {} backups in {:.3} s\n  \
+             level {}: {} requests ({} solved, {} from cache), {} plain and {} evaluation sweeps, \
+             {} backups in {:.3} s, peak memory {}\n  \
              {:.3e} backups/s on {}, {}\n",
             self.describe,
             self.layout,
@@ -157,11 +159,14 @@ impl SolverBenchResult {
             self.setup_seconds,
             self.level,
             self.requests,
+            self.solves,
             self.cached,
             self.sweeps,
             self.evaluations,
             self.backups,
             self.seconds,
+            self.peak_rss_mib
+                .map_or("unknown".to_string(), |m| format!("{m:.0} MiB")),
             self.backups_per_s,
             self.describe,
             self.cpu
@@ -171,6 +176,8 @@ impl SolverBenchResult {
 
 /// Times one backend.
 fn time_one(layout: &Layout, name: &str, level: u8, planner: &PlannerArgs) -> anyhow::Result<SolverBenchResult> {
+    // Each backend's own peak, not the one timed before it.
+    crate::measure::reset_peak_memory();
     let setup = Instant::now();
     let mut solver = local_solver(layout, planner)?;
     let setup_seconds = setup.elapsed().as_secs_f64();
@@ -194,7 +201,7 @@ fn time_one(layout: &Layout, name: &str, level: u8, planner: &PlannerArgs) -> an
         peak_rss_mib: peak_memory_mib(),
         backend: backend.name(),
         adapter: backend.adapter(),
-        threads: resolved_threads(planner.threads),
+        threads: backend.adapter().is_none().then(|| resolved_threads(planner.threads)),
         cpu: cpu_model(),
         describe: backend.describe(),
     })

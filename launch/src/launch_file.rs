@@ -215,8 +215,11 @@ impl LaunchFile {
         }
     }
 
-    /// Exactly one solver and one world, one robot of each colour, distinct names.
+    /// Exactly one solver and one world, one robot of each colour, distinct
+    /// names, and planner values the flags would accept.
     pub fn check(&self) -> Result<(), String> {
+        self.planner.check()?;
+        self.pruning.check()?;
         let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
         if count(Kind::Solver) != 1 || count(Kind::World) != 1 {
             return Err("a run needs exactly one solver and one world process".into());

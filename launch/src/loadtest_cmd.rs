@@ -39,7 +39,7 @@ pub(crate) struct LoadtestArgs {
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
     /// Solver threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = solver::parse_threads)]
     threads: usize,
     /// Batches the solver lets wait before it answers busy.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
@@ -205,6 +205,14 @@ fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<
         let _ = solver.child.wait();
         drop((stats, hello, bus));
         Bus::remove_leftovers(&prefix);
+    }
+    // The folder's logs are worth keeping only when a client failed (the
+    // failure names them).
+    if result
+        .as_ref()
+        .is_ok_and(|s| s.per_client.iter().all(|c| c.failed.is_none()))
+    {
+        let _ = std::fs::remove_dir_all(&work);
     }
     result
 }

@@ -22,8 +22,8 @@ use crate::measure::{cpu_model, peak_memory_mib, reset_peak_memory};
 /// `lsmdp bench scaling` flags.
 #[derive(clap::Args)]
 pub(crate) struct ScalingArgs {
-    /// A subset that takes about a minute: the tiny and small worlds, two
-    /// warm ticks; no medium or paper world.
+    /// A subset that takes under a minute (25 s on a 2-core Xeon): the tiny
+    /// and small worlds, two warm ticks; no medium or paper world.
     #[arg(long)]
     quick: bool,
     /// Warm ticks timed after tick 0 [default: 5; 2 with --quick].
@@ -91,6 +91,7 @@ pub(crate) fn run(mut args: ScalingArgs) -> anyhow::Result<()> {
         ));
         reset_peak_memory();
         let found = measure(row, warm_ticks, &args)?;
+        progress("");
         emit(&line(row, &found))?;
         backend = found.backend;
     }

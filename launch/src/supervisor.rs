@@ -180,6 +180,14 @@ fn supervise(
             }
             console.say(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
             bus.cleanup_dead_nodes();
+            if status.code() == Some(i32::from(bus_schemas::process::CANNOT_GO_ON)) {
+                bail!(
+                    "{} cannot go on: {}; see {}",
+                    m.spec.name,
+                    last_log_line(out, &m.spec),
+                    log_path(out, &m.spec).display()
+                );
+            }
             if m.spec.restart == Restart::OnFailure && m.restarts < m.spec.max_restarts {
                 m.restarts += 1;
                 console.say(&format!(
@@ -320,6 +328,12 @@ fn log_path(out: &Path, spec: &ProcessSpec) -> PathBuf {
     out.join(format!("{}.log", spec.name))
 }
 
+/// The last line a process wrote to its log: usually why it stopped.
+fn last_log_line(out: &Path, spec: &ProcessSpec) -> String {
+    let text = std::fs::read_to_string(log_path(out, spec)).unwrap_or_default();
+    text.lines().last().unwrap_or("").to_string()
+}
+
 fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
     let exe = bin_dir.join(binary(m.spec.kind));
     if !exe.exists() {
@@ -373,10 +387,12 @@ fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Re
             return Ok(());
         }
         if let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() {
-            let log = log_path(out, &m.spec);
-            let last = std::fs::read_to_string(&log).unwrap_or_default();
-            let last = last.lines().last().unwrap_or("").to_string();
-            bail!("{} {} before it was ready: {last}", m.spec.name, describe(status));
+            bail!(
+                "{} {} before it was ready: {}",
+                m.spec.name,
+                describe(status),
+                last_log_line(out, &m.spec)
+            );
         }
         if !bus.wait(Duration::from_millis(5)) {
             bail!("interrupted while starting {}", m.spec.name);

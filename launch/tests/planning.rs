@@ -117,7 +117,7 @@ fn bench_prints_throughput_and_the_machine() {
         "1",
     ]);
     assert!(out.contains("backups/s on cpu (1 threads)"), "{out}");
-    assert!(out.contains("3 sweeps"), "{out}");
+    assert!(out.contains("3 plain and 0 evaluation sweeps"), "{out}");
 }
 
 #[test]
@@ -190,8 +190,8 @@ fn a_solve_over_the_memory_limit_fails_in_one_line() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert_eq!(
         err.trim_end(),
-        "lsmdp: error: out of memory: a solve needs 8.5 MiB of host memory; 2.0 MiB are held by 0 tables \
-         and the layout, of a 1.0 MiB limit (--memory-mib)"
+        "lsmdp: error: out of memory: a solve needs 8.51 MiB of host memory; 2.01 MiB are held by 0 tables \
+         and the layout: 10.52 MiB, over the 1.00 MiB limit (--memory-mib)"
     );
     rejected_with(&["solve", "--memory-mib", "0"], "--memory-mib");
 }
@@ -253,6 +253,17 @@ fn bad_input_to_bench() {
     );
     rejected_with(&["bench", "solver", "--sweeps", "0"], "--sweeps");
     rejected_with(&["bench", "solver", "--threads", "x"], "--threads");
+    rejected_with(&["bench", "solver", "--threads", "100000"], "this machine has");
+    // 2^44 MiB would overflow the bytes; refused, not wrapped to a tiny limit.
+    rejected_with(&["bench", "solver", "--memory-mib", "17592186044416"], "--memory-mib");
+    rejected_with(&["play", "--cache-mib", "17592186044416"], "--cache-mib");
+}
+
+#[test]
+fn layouts_by_name() {
+    let out = stdout(&["bench", "solver", "--layout", "tiny", "--sweeps", "1", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["valid_states"], 17160, "{out}");
 }
 
 #[test]

@@ -37,17 +37,18 @@ pub(crate) fn over_memory_limit(
     flag: &str,
 ) -> SolveError {
     SolveError::OutOfMemory(format!(
-        "a solve needs {} MiB of {memory} memory; {} MiB are held by {tables} tables and the layout, \
-         of a {} MiB limit ({flag})",
+        "a solve needs {} MiB of {memory} memory; {} MiB are held by {tables} tables and the layout: \
+         {} MiB, over the {} MiB limit ({flag})",
         mib(need),
         mib(held),
+        mib(need + held),
         mib(limit)
     ))
 }
 
 /// Mebibytes, for messages.
 pub(crate) fn mib(bytes: u64) -> String {
-    format!("{:.1}", bytes as f64 / f64::from(1 << 20))
+    format!("{:.2}", bytes as f64 / f64::from(1 << 20))
 }
 
 /// How a backend's solve went.

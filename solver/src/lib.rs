@@ -22,5 +22,5 @@ pub use cpu::CpuBackend;
 pub use interaction::{TermInputs, WeightedHypothesis, interaction_term, linear_combination};
 pub use request::{Opponent, SolveRequest, SolveResult, TableId};
 pub use reward::Reward;
-pub use select::{BackendChoice, BackendOptions, open_backend};
+pub use select::{BackendChoice, BackendOptions, open_backend, parse_mib, parse_threads};
 pub use solver::{Solver, SolverStats};

@@ -57,6 +57,30 @@ pub struct BackendOptions {
     pub device: DeviceBudget,
 }
 
+/// The largest memory flag in MiB (1 EiB): its bytes fit a `u64`.
+const MAX_MIB: u64 = 1 << 40;
+
+/// Parses a memory flag (`--memory-mib`, `--cache-mib`, `--gpu-memory-mib`):
+/// at least 1 MiB, at most 2^40.
+pub fn parse_mib(text: &str) -> Result<u64, String> {
+    match text.parse::<u64>() {
+        Ok(m) if (1..=MAX_MIB).contains(&m) => Ok(m),
+        _ => Err(format!("`{text}` is not a size in MiB from 1 to {MAX_MIB}")),
+    }
+}
+
+/// Parses `--threads`: 0 (one per core) up to the cores this machine has.
+pub fn parse_threads(text: &str) -> Result<usize, String> {
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    match text.parse::<usize>() {
+        Ok(n) if n <= cores => Ok(n),
+        Ok(n) => Err(format!(
+            "{n} threads: this machine has {cores} cores (0 = one per core)"
+        )),
+        Err(_) => Err(format!("`{text}` is not a thread count (0 = one per core)")),
+    }
+}
+
 /// Opens the chosen backend for `layout` within `options`.
 pub fn open_backend(
     choice: BackendChoice,

@@ -38,8 +38,8 @@ fn a_full_memory_evicts_unused_tables_then_refuses_in_one_line() {
     let line = refused.to_string();
     assert_eq!(
         line,
-        "out of memory: a solve needs 1.4 MiB of host memory; 0.6 MiB are held by 1 tables \
-         and the layout, of a 1.4 MiB limit (--memory-mib)"
+        "out of memory: a solve needs 1.37 MiB of host memory; 0.59 MiB are held by 1 tables \
+         and the layout: 1.96 MiB, over the 1.40 MiB limit (--memory-mib)"
     );
     // A smaller batch then runs, and the table is still held.
     solver.solve_batch(std::slice::from_ref(&second)).unwrap();
@@ -81,7 +81,8 @@ fn a_solve_larger_than_the_limit_is_refused_and_nothing_is_kept() {
         .unwrap_err();
     assert!(
         refused.to_string().contains(
-            "a solve needs 1.0 MiB of host memory; 0.2 MiB are held by 0 tables and the layout, of a 0.5 MiB limit"
+            "a solve needs 1.04 MiB of host memory; 0.20 MiB are held by 0 tables and the layout: 1.24 MiB, \
+             over the 0.50 MiB limit"
         ),
         "{refused}"
     );

@@ -51,8 +51,8 @@ fn a_full_device_evicts_unused_tables_then_refuses_in_one_line() {
     let line = refused.to_string();
     assert!(
         line.starts_with(
-            "out of memory: a solve needs 1.1 MiB of device memory; 0.5 MiB are held by 1 tables and the layout, \
-             of a 1.2 MiB limit (--gpu-memory-mib)"
+            "out of memory: a solve needs 1.10 MiB of device memory; 0.46 MiB are held by 1 tables and the layout: \
+             1.56 MiB, over the 1.20 MiB limit (--gpu-memory-mib)"
         ),
         "{line}"
     );
@@ -72,7 +72,8 @@ fn a_solve_larger_than_the_device_is_refused_and_nothing_is_kept() {
         .unwrap_err();
     assert!(
         refused.to_string().contains(
-            "a solve needs 0.8 MiB of device memory; 0.1 MiB are held by 0 tables and the layout, of a 0.5 MiB limit"
+            "a solve needs 0.77 MiB of device memory; 0.07 MiB are held by 0 tables and the layout: 0.84 MiB, \
+             over the 0.50 MiB limit"
         ),
         "{refused}"
     );

@@ -362,4 +362,54 @@ fn launch_files_run_and_bad_ones_are_refused() {
     std::fs::write(&bad, "[[process]]\nname = \"w\"\nkind = \"world\"\n").unwrap();
     let err = String::from_utf8_lossy(&lsmdp(&["launch", bad.to_str().unwrap()]).stderr).into_owned();
     assert!(err.contains("exactly one solver and one world"), "{err}");
+
+    // Planner values the flags would refuse are refused from a file too, before anything starts.
+    let good = std::fs::read_to_string(&file).unwrap();
+    for (value, problem) in [
+        ("memory_mib = 0", "memory_mib"),
+        ("threads = 100000", "threads"),
+        ("max_sweeps = 0", "max_sweeps"),
+    ] {
+        std::fs::write(
+            &bad,
+            good.replace("[episode]", &format!("[planner]\n{value}\n\n[episode]")),
+        )
+        .unwrap();
+        let o = lsmdp(&[
+            "launch",
+            bad.to_str().unwrap(),
+            "--out",
+            dir.join("never").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!((o.status.code(), err.lines().count()), (Some(2), 1), "{value}: {err}");
+        assert!(err.contains(problem), "{value}: {err}");
+        assert!(
+            !dir.join("never").join("solver.log").exists(),
+            "{value}: a process was started"
+        );
+    }
+}
+
+#[test]
+fn a_solve_refused_for_memory_ends_the_run_with_its_reason() {
+    let dir = scratch("refused");
+    let o = lsmdp(&[
+        "run",
+        "--layout",
+        "tiny",
+        "--levels",
+        "1,0",
+        "--ticks",
+        "3",
+        "--memory-mib",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot go on") && err.contains("out of memory"), "{err}");
+    // Not restarted into the same refusal, not waiting out the deadline.
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("restarting"));
 }

@@ -50,8 +50,14 @@ impl Layout {
         Layout::builtin("small").expect("small is built in")
     }
 
-    /// Reads a layout file.
+    /// Reads a layout file, or, when no such file exists, the built-in layout
+    /// of that name (`--layout medium`).
     pub fn load(path: &Path) -> Result<Layout, InputError> {
+        if !path.exists()
+            && let Some(layout) = path.to_str().and_then(Layout::builtin)
+        {
+            return Ok(layout);
+        }
         let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| InputError::unreadable(&origin, &e))?;
         Layout::from_toml(&text, &origin)

@@ -29,10 +29,10 @@ struct Args {
     #[arg(long, value_name = "FILE")]
     layout: Option<std::path::PathBuf>,
     /// Solver threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = solver::parse_threads)]
     threads: usize,
     /// Solved tables kept for warm starts and repeats, in MiB; the least recently used beyond it are dropped.
-    #[arg(long, default_value_t = 2048, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "MIB", default_value_t = 2048, value_parser = solver::parse_mib)]
     cache_mib: u64,
     /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
@@ -41,10 +41,10 @@ struct Args {
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
     queue_capacity: u32,
     /// Host memory the CPU backend may hold (tables, a batch's scratch, the layout's data), in MiB [default: what the machine has available].
-    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     memory_mib: Option<u64>,
     /// Device memory the wgpu backend may hold, in MiB [default: whatever the adapter can allocate].
-    #[arg(long, value_name = "MIB")]
+    #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     gpu_memory_mib: Option<u64>,
 }
 

@@ -59,7 +59,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("lsmdp-agent {}: error: {e}", args.robot);
-            ExitCode::from(1)
+            let refused = matches!(
+                e.downcast_ref::<solver::SolveError>(),
+                Some(solver::SolveError::OutOfMemory(_) | solver::SolveError::Invalid(_))
+            );
+            ExitCode::from(if refused { bus_schemas::process::CANNOT_GO_ON } else { 1 })
         }
     }
 }
