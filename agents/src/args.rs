@@ -193,9 +193,10 @@ fn parse_tol(text: &str) -> Result<f32, String> {
 }
 
 fn parse_max_sweeps(text: &str) -> Result<u32, String> {
+    let cap = solver::backend::MAX_SWEEPS;
     match text.parse::<u32>() {
-        Ok(n) if n >= 1 => Ok(n),
-        _ => Err(format!("`{text}` is not a sweep count (1 or more)")),
+        Ok(n) if (1..=cap).contains(&n) => Ok(n),
+        _ => Err(format!("`{text}` is not a sweep count from 1 to {cap}")),
     }
 }
 
@@ -212,10 +213,6 @@ fn parse_probability(text: &str) -> Result<f64, String> {
         _ => Err(format!("`{text}` is not a threshold in [0, 1)")),
     }
 }
-
-/// The environment variable in which `lsmdp run` gives a human robot the
-/// launcher's pid, so Ctrl-C on the robot's raw-mode screen can interrupt the run.
-pub const LAUNCHER_PID: &str = "LSMDP_LAUNCHER_PID";
 
 /// What drives a robot: all three speak the same services, so the world
 /// cannot tell them apart.

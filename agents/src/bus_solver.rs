@@ -95,6 +95,7 @@ impl SolveService for BusSolver<'_> {
         let mut results = Vec::with_capacity(requests.len());
         for chunk in requests.chunks(MAX_BATCH) {
             let batch = chunk.iter().map(encode).collect::<Result<Vec<_>, _>>()?;
+            let mut bad_answers = 0;
             let answers = loop {
                 let answer = self.exchange(&batch).inspect_err(|_| {
                     self.counts.sent += 1;
@@ -104,7 +105,23 @@ impl SolveService for BusSolver<'_> {
                     self.counts.sent += 1;
                 }
                 let pause = match answer {
-                    Answer::Results(answers) => break answers,
+                    Answer::Results(answers) => match check(chunk, &answers) {
+                        Ok(decoded) => break decoded,
+                        Err(Bad::Refused(e)) => {
+                            self.counts.errors += 1;
+                            return Err(e);
+                        }
+                        Err(Bad::Corrupt(e)) => {
+                            // A corrupt answer: said once, counted, and asked again a few times.
+                            self.counts.errors += 1;
+                            bad_answers += 1;
+                            eprintln!("a bad answer from the solver ({e}); sending again");
+                            if bad_answers >= MAX_BAD_ANSWERS {
+                                return Err(e);
+                            }
+                            Duration::from_millis(20)
+                        }
+                    },
                     Answer::NotDelivered => {
                         self.bus.cleanup_dead_nodes();
                         Duration::from_millis(20)
@@ -124,24 +141,42 @@ impl SolveService for BusSolver<'_> {
                     return Err(SolveError::Unavailable("terminated by signal".into()));
                 }
             };
-            let decoded: Result<Vec<SolveResult>, SolveError> = chunk
-                .iter()
-                .zip(&answers)
-                .map(|(request, answer)| decode(request, answer))
-                .collect();
-            match decoded {
-                Ok(batch) => {
-                    self.counts.answered += 1;
-                    results.extend(batch);
-                }
-                Err(e) => {
-                    self.counts.errors += 1;
-                    return Err(e);
-                }
-            }
+            self.counts.answered += 1;
+            results.extend(answers);
         }
         Ok(results)
     }
+}
+
+/// Answers to one batch that are not what was asked are sent for again this
+/// many times, then the solve fails.
+const MAX_BAD_ANSWERS: u32 = 3;
+
+/// Why answers were not taken.
+enum Bad {
+    /// The solver said no (an unknown table, out of memory): final.
+    Refused(SolveError),
+    /// The answers are not what was asked (a count, a table, numbers): asked again.
+    Corrupt(SolveError),
+}
+
+/// The answers to `chunk`, checked: one per request, each what it asked for.
+fn check(chunk: &[SolveRequest], answers: &[SolveResultMsg]) -> Result<Vec<SolveResult>, Bad> {
+    if answers.len() != chunk.len() {
+        return Err(Bad::Corrupt(SolveError::Invalid(format!(
+            "the solver sent {} answers for a batch of {}",
+            answers.len(),
+            chunk.len()
+        ))));
+    }
+    if let Some(e) = answers.iter().find_map(refusal) {
+        return Err(Bad::Refused(e));
+    }
+    chunk
+        .iter()
+        .zip(answers)
+        .map(|(request, answer)| decode(request, answer).map_err(Bad::Corrupt))
+        .collect()
 }
 
 fn encode(r: &SolveRequest) -> Result<SolveRequestMsg, SolveError> {
@@ -179,27 +214,44 @@ fn encode(r: &SolveRequest) -> Result<SolveRequestMsg, SolveError> {
     Ok(msg)
 }
 
-fn decode(request: &SolveRequest, m: &SolveResultMsg) -> Result<SolveResult, SolveError> {
+/// The solver's refusal an answer carries, if it is one.
+fn refusal(m: &SolveResultMsg) -> Option<SolveError> {
     match m.status {
-        SolveResultMsg::OK => {}
-        SolveResultMsg::UNKNOWN_TABLE => return Err(SolveError::UnknownTable(m.table)),
-        SolveResultMsg::OUT_OF_MEMORY => {
-            return Err(SolveError::OutOfMemory(
-                "the solver refused the request (its log says how much it needed)".into(),
-            ));
-        }
-        other => {
-            return Err(SolveError::Invalid(format!(
-                "the solver refused the request (status {other})"
-            )));
-        }
+        SolveResultMsg::OK => None,
+        SolveResultMsg::UNKNOWN_TABLE => Some(SolveError::UnknownTable(m.table)),
+        SolveResultMsg::OUT_OF_MEMORY => Some(SolveError::OutOfMemory(
+            "the solver refused the request (its log says how much it needed)".into(),
+        )),
+        other => Some(SolveError::Invalid(format!(
+            "the solver refused the request (status {other})"
+        ))),
     }
+}
+
+/// An answer the solver gave (status OK), checked against its request.
+fn decode(request: &SolveRequest, m: &SolveResultMsg) -> Result<SolveResult, SolveError> {
     let n = (m.query_len as usize).min(MAX_QUERY);
     if n != request.query_states.len() {
         return Err(SolveError::Invalid(format!(
             "{n} answers for {} query states",
             request.query_states.len()
         )));
+    }
+    if !request.answer_tables().contains(&TableId(m.table)) {
+        return Err(SolveError::Invalid(format!(
+            "the solver answered with table {:016x} for a request of table {:016x}",
+            m.table,
+            request.table_id().0
+        )));
+    }
+    let finite = m.q[..n].iter().flatten().all(|q| q.is_finite());
+    let normalised = m.policy[..n]
+        .iter()
+        .all(|row| row.iter().all(|p| p.is_finite() && *p >= 0.0) && (row.iter().sum::<f32>() - 1.0).abs() < 1e-3);
+    if !finite || !normalised {
+        return Err(SolveError::Invalid(
+            "the solver's answer is not finite Q and normalised policies".into(),
+        ));
     }
     Ok(SolveResult {
         table: TableId(m.table),

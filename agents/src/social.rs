@@ -251,9 +251,10 @@ impl SocialRobot {
     }
 
     /// Updates every node from the joint action taken at the state last
-    /// planned from, then prunes.
-    pub fn observe(&mut self, actions: [Action; 2]) {
-        for node in &mut self.nodes {
+    /// planned from, then prunes. A node whose robot's action was `imposed`
+    /// (the world defaulted it to stay) is left as it was: that robot chose nothing.
+    pub fn observe(&mut self, actions: [Action; 2], imposed: [bool; 2]) {
+        for node in self.nodes.iter_mut().filter(|n| !imposed[n.subject]) {
             let taken = actions[node.subject].index();
             let likelihoods: Vec<f64> = node
                 .slots

@@ -35,7 +35,7 @@ fn social_episode(levels: [u8; 2], ticks: usize) -> Vec<[Option<Marginals>; 2]> 
         let index = layout.index(&episode.state());
         let actions = [0, 1].map(|r| robots[r].plan(&mut solver, index).unwrap().action);
         episode.advance(actions);
-        robots.iter_mut().for_each(|r| r.observe(actions));
+        robots.iter_mut().for_each(|r| r.observe(actions, [false; 2]));
         history.push(robots.each_ref().map(|r| r.marginals()));
     }
     history
@@ -105,7 +105,7 @@ fn goal_posterior_finds_a_robot_walking_its_goals_routes() {
             .find(|g| !g.is_satisfied(&layout, &s))
             .map_or(Action::Stay, |&g| shortest_route_step(&layout, &d, &s, 1, g));
         episode.advance([a0, a1]);
-        yellow.observe([a0, a1]);
+        yellow.observe([a0, a1], [false; 2]);
     }
     assert!(true_goals.iter().all(|g| g.is_satisfied(&layout, &episode.state())));
     let m = yellow.marginals().unwrap();
@@ -113,4 +113,29 @@ fn goal_posterior_finds_a_robot_walking_its_goals_routes() {
         .max_by(|&a, &b| m.goal_pairs[a].total_cmp(&m.goal_pairs[b]))
         .unwrap();
     assert_eq!(GOAL_PAIRS[best], true_goals, "goal-pair posterior {:?}", m.goal_pairs);
+}
+
+#[test]
+fn an_imposed_action_teaches_nothing_about_the_robot_that_did_not_choose_it() {
+    let layout = tiny();
+    let scenario = paper_scenario(77).unwrap();
+    let mut solver = solver(&layout);
+    let spec = RobotSpec {
+        level: 2,
+        ..scenario.robots[0].clone()
+    };
+    let start = layout.index(&Episode::new(&layout, 1).state());
+    let mut planned = || {
+        let mut yellow = SocialRobot::new(0, spec.clone(), PlannerConfig::default());
+        yellow.plan(&mut solver, start).unwrap();
+        yellow
+    };
+    let (mut imposed, mut chosen) = (planned(), planned());
+    let before = imposed.marginals();
+    // Red "stayed" because the world defaulted it: yellow's belief about red
+    // (its top node) keeps its prior.
+    imposed.observe([Action::Up, Action::Stay], [false, true]);
+    assert_eq!(imposed.marginals(), before);
+    chosen.observe([Action::Up, Action::Stay], [false, false]);
+    assert_ne!(chosen.marginals(), before);
 }

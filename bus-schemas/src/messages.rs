@@ -75,6 +75,16 @@ impl Command {
     pub const START: u32 = 1;
     /// Everyone exits cleanly.
     pub const STOP: u32 = 2;
+    /// To the world: robot 0 is gone for good (out of restarts); it stays
+    /// every tick from now on without a deadline's wait. [`Command::gone`].
+    pub const GONE_0: u32 = 3;
+    /// The same for robot 1.
+    pub const GONE_1: u32 = 4;
+
+    /// The command saying robot `robot` is gone for good.
+    pub fn gone(robot: usize) -> u32 {
+        Command::GONE_0 + robot.min(1) as u32
+    }
 }
 
 /// The world each tick: the state robots act in and what happened last tick.

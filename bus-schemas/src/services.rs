@@ -65,34 +65,114 @@ fn fail(what: &str) -> impl Fn(&dyn fmt::Debug) -> BusError + '_ {
 pub struct Bus {
     node: Node<Ipc>,
     prefix: String,
-    parent: u32,
+    /// The launcher this process was started by, when it was: once that
+    /// process is gone, so is the run.
+    launcher: Option<u32>,
+}
+
+/// The environment variable in which a launcher (`lsmdp run`, `lsmdp
+/// loadtest`) gives the processes it starts its pid: they end with it.
+pub const LAUNCHER_PID: &str = "LSMDP_LAUNCHER_PID";
+
+/// Set by SIGINT, SIGTERM or SIGHUP: the only signals that end a process
+/// (besides SIGKILL). Others (SIGCONT after a pause, SIGURG, SIGUSR1, ...) do not.
+fn termination_flag() -> &'static std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGPROF, SIGTERM, SIGUSR1, SIGUSR2};
+    static FLAG: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        for signal in [SIGINT, SIGTERM, SIGHUP] {
+            // Registering fails only for forbidden signals, which these are not.
+            let _ = signal_hook::flag::register(signal, std::sync::Arc::clone(&flag));
+        }
+        // Signals whose default is to end the process but that ask nothing of
+        // ours: taken in and dropped.
+        let ignored = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        for signal in [SIGUSR1, SIGUSR2, SIGPROF] {
+            let _ = signal_hook::flag::register(signal, std::sync::Arc::clone(&ignored));
+        }
+        flag
+    })
+}
+
+/// Whether SIGINT, SIGTERM or SIGHUP has arrived since the first `Bus` was joined.
+pub fn termination_requested() -> bool {
+    termination_flag().load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Checks a run's bus prefix (also the `--prefix` flags' parser): 1 to 32
+/// letters, digits, `_` or `-`.
+pub fn parse_prefix(prefix: &str) -> Result<String, String> {
+    let valid = !prefix.is_empty()
+        && prefix.len() <= 32
+        && prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b"_-".contains(&b));
+    if !valid {
+        return Err(format!(
+            "bus prefix `{prefix}` must be 1 to 32 letters, digits, `_` or `-`"
+        ));
+    }
+    Ok(prefix.to_string())
+}
+
+/// The file-name prefix of a run's shared memory: the run's prefix and a dot,
+/// which no prefix contains, so run `p`'s files never look like run `p1`'s.
+fn file_prefix(prefix: &str) -> String {
+    format!("{prefix}.")
+}
+
+/// The endings of the files iceoryx2 makes (its default configuration).
+const FILE_SUFFIXES: [&str; 13] = [
+    ".data",
+    ".service",
+    ".dynamic",
+    ".connection",
+    ".event",
+    ".blackboard_mgmt",
+    ".blackboard_data",
+    ".type_definition",
+    ".node_monitor",
+    ".global_mgmt",
+    ".details",
+    ".service_tag",
+    ".port_tag",
+];
+
+/// Whether `name`, in `/dev/shm`, is one of the files iceoryx2 makes for the
+/// run with `prefix`: the run's file prefix, a hexadecimal hash, then
+/// iceoryx2's own parts and endings.
+fn is_run_file(name: &str, prefix: &str) -> bool {
+    let Some(rest) = name.strip_prefix(&file_prefix(prefix)) else {
+        return false;
+    };
+    let hash = rest.bytes().take_while(u8::is_ascii_hexdigit).count();
+    hash >= 16 && FILE_SUFFIXES.iter().any(|s| rest.ends_with(s))
 }
 
 impl Bus {
-    /// Joins the bus of the run with `prefix` as the process `name`.
-    /// The prefix keeps runs apart: letters, digits, `_`, `-` and `.`, at most 32.
+    /// Joins the bus of the run with `prefix` (see [`parse_prefix`]) as the process `name`.
     pub fn join(prefix: &str, name: &str) -> Result<Bus, BusError> {
-        let valid = !prefix.is_empty()
-            && prefix.len() <= 32
-            && prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b"_-.".contains(&b));
-        if !valid {
-            return Err(BusError(format!(
-                "bus prefix `{prefix}` must be 1 to 32 letters, digits, `_`, `-` or `.`"
-            )));
-        }
+        parse_prefix(prefix).map_err(BusError)?;
         // The defaults, not a config file: every process of a run must agree.
         let mut config = Config::default();
-        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
+        config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
         let node_name = NodeName::new(name).map_err(|e| fail("node name")(&e))?;
+        termination_flag();
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
+            // iceoryx2 would end a wait on any signal (SIGCONT too); ours are above.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| fail("cannot join the bus")(&e))?;
+        let parent = std::os::unix::process::parent_id();
+        let launcher = std::env::var(LAUNCHER_PID)
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok())
+            .filter(|&pid| pid == parent);
         Ok(Bus {
             node,
             prefix: prefix.to_string(),
-            parent: std::os::unix::process::parent_id(),
+            launcher,
         })
     }
 
@@ -101,24 +181,56 @@ impl Bus {
         &self.prefix
     }
 
-    /// Sleeps up to `timeout`; false once SIGINT or SIGTERM has arrived, or
-    /// the process that started this one has died (no process outlives its run).
+    /// Sleeps for `timeout`; false once SIGINT, SIGTERM or SIGHUP has
+    /// arrived, or the launcher that started this process has died (no
+    /// process outlives its run). A launcher itself outlives its shell.
     pub fn wait(&self, timeout: Duration) -> bool {
-        self.node.wait(timeout).is_ok() && std::os::unix::process::parent_id() == self.parent
+        std::thread::sleep(timeout);
+        !termination_requested()
+            && self
+                .launcher
+                .is_none_or(|pid| std::os::unix::process::parent_id() == pid)
     }
 
-    /// Removes what iceoryx2 keeps of a finished run's bus (a small management
-    /// segment per prefix in `/dev/shm`). Call it once no process of the run
-    /// is left, with no `Bus` of that prefix open.
-    pub fn remove_leftovers(prefix: &str) {
-        let Ok(entries) = std::fs::read_dir("/dev/shm") else {
-            return;
+    /// Removes what iceoryx2 keeps of a finished run's bus in `/dev/shm`:
+    /// the files it made for that prefix, owned by this user, and no other.
+    /// Call it once no process of the run is left, with no `Bus` of that
+    /// prefix open. Returns how many files went.
+    pub fn remove_leftovers(prefix: &str) -> usize {
+        use std::os::unix::fs::MetadataExt;
+        let (Ok(entries), Ok(me)) = (std::fs::read_dir("/dev/shm"), std::fs::metadata("/proc/self")) else {
+            return 0;
         };
+        let mut removed = 0;
         for entry in entries.flatten() {
-            if entry.file_name().to_string_lossy().starts_with(prefix) {
-                let _ = std::fs::remove_file(entry.path());
+            let ours = entry.metadata().is_ok_and(|m| m.is_file() && m.uid() == me.uid());
+            if ours && is_run_file(&entry.file_name().to_string_lossy(), prefix) {
+                removed += usize::from(std::fs::remove_file(entry.path()).is_ok());
             }
         }
+        removed
+    }
+
+    /// Removes what runs with launcher-made prefixes (`lsmdp_PID_…`) whose
+    /// launcher has died left in `/dev/shm` (a SIGKILLed `lsmdp run`).
+    /// Returns how many files went.
+    pub fn reclaim_dead_runs() -> usize {
+        let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+            return 0;
+        };
+        let mut dead: Vec<String> = entries
+            .flatten()
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let prefix = name.split('.').next()?.to_string();
+                let pid: u32 = prefix.strip_prefix("lsmdp_")?.split('_').next()?.parse().ok()?;
+                let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
+                (!alive && is_run_file(&name, &prefix)).then_some(prefix)
+            })
+            .collect();
+        dead.sort();
+        dead.dedup();
+        dead.iter().map(|p| Bus::remove_leftovers(p)).sum()
     }
 
     /// Frees what processes that died left on this run's bus.
@@ -352,6 +464,14 @@ impl Bus {
         send(&publisher, hello, "lsmdp/control/hello")?;
         Ok(publisher)
     }
+}
+
+/// Hands a publisher's history to subscribers that joined since it last
+/// sent (iceoryx2 otherwise delivers it only with the next sample).
+pub fn deliver_history<T: fmt::Debug + ZeroCopySend>(publisher: &Pub<T>) {
+    use iceoryx2::port::update_connections::UpdateConnections;
+    // A failed connection is retried on the next call.
+    let _ = publisher.update_connections();
 }
 
 /// Publishes one value by copy.

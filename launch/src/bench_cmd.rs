@@ -51,7 +51,7 @@ pub(crate) struct SolverArgs {
     level: u8,
     /// Run exactly this many plain sweeps per solve instead of stopping at
     /// the tolerance (the paper world takes minutes per converged solve).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(solver::backend::MAX_SWEEPS)))]
     sweeps: Option<u32>,
     /// CPU threads (0: one per core).
     #[arg(long, default_value_t = 0, value_parser = solver::parse_threads)]

@@ -132,8 +132,9 @@ pub enum Restart {
 
 impl LaunchFile {
     /// The standard run: a solver, a world, and a robot of the chosen kind
-    /// per colour, the solver and social or scripted robots restarted on
-    /// failure (a human who quits is not brought back).
+    /// per colour, the solver, the world (which resumes from its record) and
+    /// social or scripted robots restarted on failure (a human who quits is
+    /// not brought back).
     pub fn standard(
         episode: EpisodeArgs,
         planner: PlannerArgs,
@@ -169,7 +170,7 @@ impl LaunchFile {
             deadline_ms,
             processes: vec![
                 process("solver", Kind::Solver, None, Restart::OnFailure),
-                process("world", Kind::World, None, Restart::Never),
+                process("world", Kind::World, None, Restart::OnFailure),
                 robot("yellow", 0, yellow),
                 robot("red", 1, red),
             ],

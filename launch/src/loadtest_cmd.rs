@@ -45,7 +45,7 @@ pub(crate) struct LoadtestArgs {
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..))]
     queue_capacity: u32,
     /// Use the solver already serving on this bus prefix instead of starting one.
-    #[arg(long, value_name = "PREFIX")]
+    #[arg(long, value_name = "PREFIX", value_parser = bus_schemas::parse_prefix)]
     attach: Option<String>,
     /// Also write the summary as JSON here.
     #[arg(long, value_name = "FILE")]
@@ -232,6 +232,7 @@ fn start_solver(
         ..PlannerArgs::default()
     };
     let mut command = Process::new(bin_dir.join("lsmdp-solver"));
+    command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
     command.args(["--prefix", prefix]).args(planner.solver_args());
     command.args(["--queue-capacity", &args.queue_capacity.to_string()]);
     if let Some(layout) = &args.layout.layout {
@@ -292,6 +293,7 @@ fn drive(
     for k in 0..clients {
         let level = levels[k as usize % levels.len()];
         let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
+        command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
         command.args([
             "--prefix",
             prefix,

@@ -60,7 +60,7 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
         let actions = [plans[0].action, plans[1].action];
         let done = episode.advance(actions);
         for robot in robots.iter_mut() {
-            robot.observe(actions);
+            robot.observe(actions, [false; 2]);
         }
         let beliefs = robots.each_ref().map(|r| r.marginals());
         let tick = Tick {

@@ -29,7 +29,7 @@ pub(crate) struct RunArgs {
     #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
     out: PathBuf,
     /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
-    #[arg(long)]
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: Option<String>,
     /// What plays yellow.
     #[arg(long, value_enum, default_value_t = AgentKind::Social)]
@@ -54,7 +54,7 @@ pub(crate) struct LaunchArgs {
     #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
     out: PathBuf,
     /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
-    #[arg(long)]
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: Option<String>,
 }
 

@@ -161,8 +161,8 @@ fn measure(row: &Row, warm_ticks: u32, args: &ScalingArgs) -> anyhow::Result<Fou
         }
         let actions = [plan.action, red.plan(&mut solver, state)?.action];
         episode.advance(actions);
-        yellow.observe(actions);
-        red.observe(actions);
+        yellow.observe(actions, [false; 2]);
+        red.observe(actions, [false; 2]);
     }
     let mean = |c: PlanCost, n: u32| PlanCost {
         seconds: c.seconds / f64::from(n),

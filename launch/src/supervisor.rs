@@ -62,6 +62,10 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         || format!("lsmdp_{}_{}", std::process::id(), unique_suffix()),
         String::from,
     );
+    let reclaimed = Bus::reclaim_dead_runs();
+    if reclaimed > 0 {
+        eprintln!("lsmdp run: removed {reclaimed} shared-memory files that runs killed earlier left behind");
+    }
     let bus = Bus::join(&prefix, "launcher")?;
     let ears = Ears {
         hello: bus.hello_subscriber()?,
@@ -176,6 +180,10 @@ fn supervise(
                     progress.flush(console)?;
                     return Ok(Ending::Completed);
                 }
+                if let Some(robot) = m.spec.robot.filter(|_| m.spec.kind.agent().is_some()) {
+                    // A robot that left before the end (asked to): the world stops waiting for it.
+                    tell_world_gone(commands, usize::from(robot))?;
+                }
                 continue;
             }
             console.say(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
@@ -194,8 +202,18 @@ fn supervise(
                     "lsmdp run: restarting {} ({} of {})\n",
                     m.spec.name, m.restarts, m.spec.max_restarts
                 ))?;
+                if m.spec.kind == Kind::World && !m.args.iter().any(|a| a == "--resume") {
+                    // The episode goes on from the record, not from tick 0.
+                    m.args.push("--resume".into());
+                }
                 spawn(m, bin_dir, out)?;
-            } else if m.spec.kind.agent().is_none() {
+            } else if let Some(robot) = m.spec.robot.filter(|_| m.spec.kind.agent().is_some()) {
+                console.say(&format!(
+                    "lsmdp run: {} stays for the rest of the episode\n",
+                    m.spec.name
+                ))?;
+                tell_world_gone(commands, usize::from(robot))?;
+            } else {
                 bail!(
                     "{} {}; see {}",
                     m.spec.name,
@@ -205,6 +223,15 @@ fn supervise(
             }
         }
     }
+}
+
+/// Tells the world that `robot` is gone for good: it stops waiting for it.
+fn tell_world_gone(commands: &bus_schemas::Pub<BusCommand>, robot: usize) -> anyhow::Result<()> {
+    let gone = BusCommand {
+        schema: SCHEMA_VERSION,
+        command: BusCommand::gone(robot),
+    };
+    Ok(send(commands, gone, "lsmdp/control/command")?)
 }
 
 /// The per-tick lines: a tick is shown once both robots' beliefs after it
@@ -349,11 +376,14 @@ fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
         .open(&log_file)
         .with_context(|| format!("{}: cannot open the log", log_file.display()))?;
     let mut command = Command::new(&exe);
-    command.args(&m.args).stderr(log.try_clone()?);
+    // Every process ends with this launcher; a human's Ctrl-C comes back to it.
+    command
+        .args(&m.args)
+        .stderr(log.try_clone()?)
+        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
     if m.spec.kind == Kind::Human {
-        // The human's screen is this terminal; its Ctrl-C comes back to us.
+        // The human's screen is this terminal.
         command.stdin(Stdio::inherit()).stdout(Stdio::inherit());
-        command.env(agents::args::LAUNCHER_PID, std::process::id().to_string());
     } else {
         command.stdin(Stdio::null()).stdout(log);
     }

@@ -102,8 +102,13 @@ pub fn cold_start(request: &SolveRequest, reward: f32) -> f32 {
 
 /// Whether a solve is over after a plain sweep.
 pub fn finished(request: &SolveRequest, stats: &SolveStats) -> bool {
-    stats.residual < request.tol || stats.sweeps >= request.max_sweeps
+    // A zero residual is the fixed point, whatever the tolerance (`tol = 0` stops there).
+    stats.residual < request.tol || stats.residual == 0.0 || stats.sweeps >= request.max_sweeps
 }
+
+/// The most plain sweeps a request may ask for: a bound on how long one
+/// request can hold the shared solver (converged solves take tens).
+pub const MAX_SWEEPS: u32 = 10_000;
 
 /// Value iteration on some hardware. Tables live in the backend (host memory
 /// for the CPU, device buffers for a GPU), addressed by [`TableId`].

@@ -587,10 +587,12 @@ pub(crate) fn check_request(r: &SolveRequest, model: &Model, held: impl Fn(Table
     if r.robot > 1 {
         return bad(format!("robot {} is not 0 or 1", r.robot));
     }
-    if !(r.tol >= 0.0 && r.tol.is_finite()) || r.max_sweeps == 0 {
+    if !(r.tol >= 0.0 && r.tol.is_finite() && (1..=crate::backend::MAX_SWEEPS).contains(&r.max_sweeps)) {
         return bad(format!(
-            "tolerance {} and sweep cap {} must be >= 0 and >= 1",
-            r.tol, r.max_sweeps
+            "tolerance {} and sweep cap {} must be >= 0 and in 1..={}",
+            r.tol,
+            r.max_sweeps,
+            crate::backend::MAX_SWEEPS
         ));
     }
     if r.reward.iter().chain([&r.move_cost]).any(|c| !c.is_finite()) {

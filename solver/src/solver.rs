@@ -79,10 +79,7 @@ impl<B: Backend> Solver<B> {
         let requests: Vec<SolveRequest> = requests
             .iter()
             .map(|r| match r.warm_start {
-                Some(id) if !self.entries.contains_key(&id) => SolveRequest {
-                    warm_start: None,
-                    ..r.clone()
-                },
+                Some(id) if !self.entries.contains_key(&id) => r.cold(),
                 _ => r.clone(),
             })
             .collect();

@@ -148,6 +148,57 @@ impl RecordWriter {
         Ok(writer)
     }
 
+    /// Reopens the record a world that died was writing, to go on from it:
+    /// its header must be `header`; every complete tick line is kept and
+    /// returned, a line cut off mid-write is dropped, and later ticks are
+    /// appended. A record that does not exist yet is created.
+    pub fn resume(path: &Path, header: &Header) -> Result<(RecordWriter, Vec<Tick>), String> {
+        let name = path.display();
+        let text = match std::fs::read_to_string(path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let writer = RecordWriter::create(path, header).map_err(|e| format!("{name}: {e}"))?;
+                return Ok((writer, Vec::new()));
+            }
+            Err(e) => return Err(format!("{name}: cannot read the record to resume: {e}")),
+        };
+        let mut kept = 0;
+        let mut ticks = Vec::new();
+        // Only lines ending in a newline were written whole.
+        for (n, line) in text.split_inclusive('\n').filter(|l| l.ends_with('\n')).enumerate() {
+            let bad = |e: serde_json::Error| format!("{name}:{}: cannot resume from this record: {e}", n + 1);
+            if n == 0 {
+                let found: Header = serde_json::from_str(line).map_err(bad)?;
+                if &found != header {
+                    return Err(format!("{name}:1: the record is of another episode; not resuming it"));
+                }
+            } else {
+                let tick: Tick = serde_json::from_str(line).map_err(bad)?;
+                if tick.tick as usize != n - 1 {
+                    return Err(format!("{name}:{}: tick {} where {} was due", n + 1, tick.tick, n - 1));
+                }
+                ticks.push(tick);
+            }
+            kept += line.len();
+        }
+        if kept == 0 {
+            let writer = RecordWriter::create(path, header).map_err(|e| format!("{name}: {e}"))?;
+            return Ok((writer, Vec::new()));
+        }
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| format!("{name}: cannot reopen the record: {e}"))?;
+        file.set_len(kept as u64)
+            .map_err(|e| format!("{name}: cannot drop a cut-off line: {e}"))?;
+        Ok((
+            RecordWriter {
+                out: BufWriter::new(file),
+            },
+            ticks,
+        ))
+    }
+
     /// Appends one tick and flushes it to the file.
     pub fn tick(&mut self, tick: &Tick) -> std::io::Result<()> {
         self.line(tick)

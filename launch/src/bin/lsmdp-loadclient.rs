@@ -22,7 +22,7 @@ use world::{Action, ClashDraw, EpisodeArgs, step};
 #[command(name = "lsmdp-loadclient", version)]
 struct Args {
     /// The solver's bus prefix.
-    #[arg(long)]
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: String,
     /// This client's number, for reports.
     #[arg(long)]
@@ -134,7 +134,7 @@ fn run(args: &Args) -> Result<ClientReport, Box<dyn std::error::Error>> {
             let other = Action::ALL[(splitmix64(seed ^ splitmix64(moves)) % 5) as usize];
             let actions = [plan.action, other];
             state = draw.pick(u64::from(tick), &step(&layout, &state, actions)).state;
-            robot.observe(actions);
+            robot.observe(actions, [false; 2]);
         }
     }
     timed.report.exchanges = timed.solver.counts;

@@ -23,7 +23,7 @@ use world::Layout;
 #[command(name = "lsmdp-solver", version)]
 struct Args {
     /// The run's bus prefix.
-    #[arg(long)]
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: String,
     /// The layout file [default: the built-in small world].
     #[arg(long, value_name = "FILE")]

@@ -3,11 +3,18 @@
 //! robot's own service until the tick's deadline (a robot that has not
 //! answered stays, and that is recorded), draws clashes from the run's seed,
 //! and writes the episode record, flushed every tick.
+//!
+//! A restarted world (`--resume`) goes on from its record: the clash draw
+//! depends only on the seed and the tick, so replaying the recorded actions
+//! restores the state, and the recorded states are published again as the
+//! history robots that join later rebuild from.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use bus_schemas::{ActionMsg, Bus, Command, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, send};
+use bus_schemas::{
+    ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, deliver_history, send,
+};
 use clap::Parser;
 use world::record::{Belief, Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
 use world::{Action, Episode, EpisodeArgs, TickOutcome};
@@ -17,7 +24,7 @@ use world::{Action, Episode, EpisodeArgs, TickOutcome};
 #[command(name = "lsmdp-world", version)]
 struct Args {
     /// The run's bus prefix.
-    #[arg(long)]
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: String,
     #[command(flatten)]
     episode: EpisodeArgs,
@@ -34,6 +41,10 @@ struct Args {
     /// Start at once instead of waiting for the launcher's start command.
     #[arg(long)]
     no_wait: bool,
+    /// Go on from the record at `--out` (a restart): keep its ticks, replay
+    /// them, and play the rest. Starts at once.
+    #[arg(long)]
+    resume: bool,
 }
 
 fn main() -> ExitCode {
@@ -77,29 +88,68 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
         commands: bus.command_subscriber()?,
     };
-    let mut record = RecordWriter::create(&args.out, &Header::new(&episode, args.parameters.clone()))
-        .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
+    let header = Header::new(&episode, args.parameters.clone());
+    let (mut record, recorded) = if args.resume {
+        RecordWriter::resume(&args.out, &header)?
+    } else {
+        let writer = RecordWriter::create(&args.out, &header)
+            .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
+        (writer, Vec::new())
+    };
     let _hello = bus.say_hello(Role::World, 0)?;
-    if !args.no_wait && !wait_for_start(&bus, &inputs)? {
+    if !args.no_wait && !args.resume && !wait_for_start(&bus, &inputs)? {
         return Ok(false);
     }
     let deadline = args.deadline_ms.0.map(Duration::from_millis);
     let mut world = Episode::new(&layout, episode.seed);
+    // What led to the state about to be published: the last joint action and its defaults.
+    let mut previous: Option<([u8; 2], [bool; 2])> = None;
+    for line in &recorded {
+        let at = |state: &world::State| layout.state_flat(state);
+        if at(&world.state()) != line.state {
+            return Err(format!(
+                "{}: tick {} does not replay from the ticks before it",
+                args.out.display(),
+                line.tick
+            )
+            .into());
+        }
+        send(
+            &states,
+            state_message(line.tick, episode.ticks, at(&world.state()), previous),
+            "lsmdp/world/state",
+        )?;
+        let actions = line.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
+        if at(&world.advance(actions).outcome.state) != line.next_state {
+            return Err(format!(
+                "{}: tick {} does not replay (another seed?)",
+                args.out.display(),
+                line.tick
+            )
+            .into());
+        }
+        previous = Some((line.actions, line.defaulted));
+    }
+    if args.resume {
+        eprintln!(
+            "lsmdp-world: resumed from {} at tick {}",
+            args.out.display(),
+            recorded.len()
+        );
+    }
+    let mut gone = [false; 2];
     let mut played: Option<Played> = None;
-    for tick in 0..=episode.ticks {
+    for tick in recorded.len() as u32..=episode.ticks {
         let done = tick == episode.ticks;
-        let message = WorldState {
-            schema: SCHEMA_VERSION,
-            tick,
-            horizon: episode.ticks,
-            state: layout.state_flat(&world.state()),
-            last_actions: played.as_ref().map_or([0; 2], |p| p.actions.map(|a| a as u8)),
-            defaulted: played.as_ref().map_or([0; 2], |p| p.defaulted.map(u8::from)),
-            done: u8::from(done),
-            reserved: [0; 3],
-        };
+        let message = state_message(tick, episode.ticks, layout.state_flat(&world.state()), previous);
         send(&states, message, "lsmdp/world/state")?;
-        let Some((actions, beliefs)) = collect(&bus, &inputs, tick, done, played.is_some(), deadline)? else {
+        let waiting = Waiting {
+            tick,
+            done,
+            want_beliefs: played.is_some(),
+            deadline,
+        };
+        let Some((actions, beliefs)) = collect(&bus, &inputs, &states, &waiting, &mut gone)? else {
             return Ok(false);
         };
         if let Some(p) = played.take() {
@@ -132,6 +182,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             }
         }
         let actions = actions.map(|a| a.unwrap_or(Action::Stay));
+        previous = Some((actions.map(|a| a as u8), defaulted));
         let outcome = world.advance(actions);
         played = Some(Played {
             tick,
@@ -158,17 +209,48 @@ fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error
     Ok(false)
 }
 
-/// The robots' actions for `tick` and their beliefs after the previous tick,
-/// gathered until all are in or the deadline passes; `None` when stopped.
+/// The state message of `tick`, after the joint action and defaults in `previous`.
+fn state_message(tick: u32, horizon: u32, state: [u8; 8], previous: Option<([u8; 2], [bool; 2])>) -> WorldState {
+    WorldState {
+        schema: SCHEMA_VERSION,
+        tick,
+        horizon,
+        state,
+        last_actions: previous.map_or([0; 2], |p| p.0),
+        defaulted: previous.map_or([0; 2], |p| p.1.map(u8::from)),
+        done: u8::from(tick == horizon),
+        reserved: [0; 3],
+    }
+}
+
+/// What the world waits for in one tick.
+struct Waiting {
+    tick: u32,
+    /// The episode is over: no actions, only the last beliefs.
+    done: bool,
+    /// The robots' beliefs after the previous tick are due (not when the
+    /// previous tick's line is already in a resumed record).
+    want_beliefs: bool,
+    deadline: [Duration; 2],
+}
+
+/// The robots' actions for the tick and their beliefs after the previous one,
+/// gathered until all are in or the deadline passes (at once for a robot
+/// the launcher said is gone); `None` when stopped.
 #[allow(clippy::type_complexity)]
 fn collect(
     bus: &Bus,
     inputs: &Inputs,
-    tick: u32,
-    done: bool,
-    want_beliefs: bool,
-    deadline: [Duration; 2],
+    states: &Pub<WorldState>,
+    waiting: &Waiting,
+    gone: &mut [bool; 2],
 ) -> Result<Option<([Option<Action>; 2], [Option<Telemetry>; 2])>, Box<dyn std::error::Error>> {
+    let Waiting {
+        tick,
+        done,
+        want_beliefs,
+        deadline,
+    } = *waiting;
     let started = Instant::now();
     let mut actions = [None; 2];
     let mut beliefs = [None; 2];
@@ -189,16 +271,24 @@ fn collect(
         // Still waiting on a robot that has not answered in full, within its deadline.
         let waiting = (0..2).any(|r| {
             let answered = (done || actions[r].is_some()) && (!want_beliefs || beliefs[r].is_some());
-            !answered && started.elapsed() < deadline[r]
+            !answered && !gone[r] && started.elapsed() < deadline[r]
         });
         if !waiting {
             return Ok(Some((actions, beliefs)));
         }
         while let Some(c) = inputs.commands.receive()? {
-            if c.command == Command::STOP {
-                return Ok(None);
+            match c.command {
+                Command::STOP => return Ok(None),
+                Command::GONE_0 | Command::GONE_1 => {
+                    let r = (c.command - Command::GONE_0) as usize;
+                    eprintln!("lsmdp-world: robot {r} is gone for good; it stays from now on");
+                    gone[r] = true;
+                }
+                _ => {}
             }
         }
+        // A robot that (re)joined gets the history now, not at the next tick.
+        deliver_history(states);
         if !bus.wait(Duration::from_millis(1)) {
             return Ok(None);
         }

@@ -7,7 +7,7 @@
 use std::error::Error;
 use std::time::Duration;
 
-use agents::args::LAUNCHER_PID;
+use bus_schemas::LAUNCHER_PID;
 use bus_schemas::{Bus, Sub, Telemetry, WorldState};
 use ratatui::DefaultTerminal;
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};

@@ -7,12 +7,15 @@
 //! A restarted robot receives the world's history on joining, replays it
 //! (the social robot plans at every past state and observes every past joint
 //! action — the solver's cache answers the repeated requests) and rejoins at
-//! the current tick.
+//! the current tick. A state it has already answered (a restarted world asks
+//! again) gets the same answer again.
 
 mod human;
 mod scripted;
 mod social;
 
+use std::cell::RefCell;
+use std::collections::VecDeque;
 use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,7 +31,7 @@ use world::{Action, EpisodeArgs, Layout, State};
 #[command(name = "lsmdp-agent", version)]
 struct Args {
     /// The run's bus prefix.
-    #[arg(long)]
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: String,
     /// Which robot: 0 (yellow) or 1 (red).
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=1))]
@@ -86,7 +89,22 @@ struct Ports {
     me: usize,
     actions: Pub<ActionMsg>,
     telemetry: Pub<Telemetry>,
+    /// What was sent for the last few states, to send again when asked again.
+    answers: RefCell<VecDeque<Answer>>,
 }
+
+/// What a robot sent on taking in the state of `tick`: its telemetry after
+/// tick − 1 and its action.
+#[derive(Clone, Copy)]
+struct Answer {
+    tick: u32,
+    telemetry: Option<Telemetry>,
+    action: Option<ActionMsg>,
+}
+
+/// How many states back a robot can answer again (a restarted world asks for
+/// the tick after its record's last line, at most two behind a robot).
+const ANSWERS_KEPT: usize = 4;
 
 impl Ports {
     /// Plays `action` at `tick`.
@@ -97,7 +115,54 @@ impl Ports {
             tick,
             action: action as u32,
         };
+        self.answer(tick).action = Some(msg);
         Ok(send(&self.actions, msg, "action")?)
+    }
+
+    /// Publishes telemetry after `msg.tick`.
+    fn send_telemetry(&self, msg: Telemetry) -> Result<(), Box<dyn Error>> {
+        self.answer(msg.tick + 1).telemetry = Some(msg);
+        Ok(send(&self.telemetry, msg, "telemetry")?)
+    }
+
+    /// The answer being made to the state of `tick`.
+    fn answer(&self, tick: u32) -> std::cell::RefMut<'_, Answer> {
+        let mut answers = self.answers.borrow_mut();
+        if answers.back().is_none_or(|a| a.tick != tick) {
+            answers.push_back(Answer {
+                tick,
+                telemetry: None,
+                action: None,
+            });
+            if answers.len() > ANSWERS_KEPT {
+                answers.pop_front();
+            }
+        }
+        std::cell::RefMut::map(answers, |a| a.back_mut().expect("just pushed"))
+    }
+
+    /// The latest tick this robot has acted at.
+    fn acted_until(&self) -> Option<u32> {
+        self.answers
+            .borrow()
+            .iter()
+            .rev()
+            .find(|a| a.action.is_some())
+            .map(|a| a.tick)
+    }
+
+    /// Sends again what was sent for the state of `tick`, if it is still kept.
+    fn answer_again(&self, tick: u32) -> Result<(), Box<dyn Error>> {
+        let Some(answer) = self.answers.borrow().iter().find(|a| a.tick == tick).copied() else {
+            return Ok(());
+        };
+        if let Some(t) = answer.telemetry {
+            send(&self.telemetry, t, "telemetry")?;
+        }
+        if let Some(a) = answer.action {
+            send(&self.actions, a, "action")?;
+        }
+        Ok(())
     }
 
     /// Tells the world (and any viewer) that a robot of `kind`, which holds no
@@ -117,7 +182,7 @@ impl Ports {
             goals: [0.0; 3],
             interactions: [[0.0; 6]; 3],
         };
-        Ok(send(&self.telemetry, msg, "telemetry")?)
+        self.send_telemetry(msg)
     }
 }
 
@@ -132,6 +197,7 @@ fn run(args: &Args) -> Result<(), Box<dyn Error>> {
         me,
         actions: bus.action_publisher(me)?,
         telemetry: bus.telemetry_publisher(me)?,
+        answers: RefCell::new(VecDeque::new()),
     };
     let mut driver: Box<dyn Driver + '_> = match args.kind {
         AgentKind::Social => Box::new(social::Social::new(
@@ -180,7 +246,15 @@ fn follow(
         }
         let count = pending.len();
         for (i, msg) in pending.into_iter().enumerate() {
-            if driver.take(&msg, i + 1 == count, ports)? {
+            let latest = i + 1 == count;
+            if ports.acted_until().is_some_and(|t| msg.tick <= t) {
+                // Asked again (a restarted world): the same answer again.
+                if latest {
+                    ports.answer_again(msg.tick)?;
+                }
+                continue;
+            }
+            if driver.take(&msg, latest, ports)? {
                 return Ok(());
             }
         }

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use agents::bus_solver::BusSolver;
 use agents::{PlannerConfig, SocialRobot, TickPlan};
-use bus_schemas::{Bus, SCHEMA_VERSION, Telemetry, WorldState, send};
+use bus_schemas::{Bus, SCHEMA_VERSION, Telemetry, WorldState};
 use solver::SolveError;
 use world::{Layout, ResolvedEpisode};
 
@@ -47,13 +47,25 @@ impl Driver for Social<'_> {
     /// Observes the last joint action, then plans and, for the latest state, acts.
     fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>> {
         if let Some((tick, plan)) = self.planned.take() {
-            if tick + 1 != msg.tick {
-                // A state we already took in (history after a reconnect): skip.
+            if msg.tick <= tick {
+                // A state already taken in (history sent again): skip.
                 self.planned = Some((tick, plan));
                 return Ok(false);
             }
-            self.robot.observe(last_actions(msg));
-            send(&ports.telemetry, telemetry(&self.robot, tick, &plan), "telemetry")?;
+            if msg.tick == tick + 1 {
+                // A robot the world defaulted did not choose its stay: nothing to learn from it.
+                let imposed = msg.defaulted.map(|d| d != 0);
+                self.robot.observe(last_actions(msg), imposed);
+            } else {
+                eprintln!(
+                    "lsmdp-agent {}: missed ticks {}..{}; beliefs not updated for them, planning at tick {}",
+                    self.robot.me(),
+                    tick + 1,
+                    msg.tick - 1,
+                    msg.tick
+                );
+            }
+            ports.send_telemetry(telemetry(&self.robot, msg.tick - 1, &plan))?;
         } else if msg.tick > 0 && self.robot.level() > 0 {
             // Joined mid-episode without the history: beliefs cannot be rebuilt.
             return Err(format!("joined at tick {} without the world's history", msg.tick).into());

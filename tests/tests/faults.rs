@@ -1,0 +1,222 @@
+//! Faults at moments the test does not choose: processes killed, paused and
+//! orphaned at random ticks and delays, with the defaults a user gets (the
+//! ten-minute deadline), and neighbours on the bus. Every episode must
+//! complete with the record an undisturbed `lsmdp play` writes.
+
+use std::process::{Child, Output};
+use std::time::{Duration, Instant};
+
+use bus_schemas::Role;
+use lsmdp_tests::*;
+
+const TINY: &str = "scenarios/layouts/tiny.toml";
+const LONG: Duration = Duration::from_secs(300);
+const TICKS: &str = "40";
+
+/// A small generator for the moments, seeded from the clock and printed, so
+/// a failure can be replayed with `LSMDP_FAULT_SEED`.
+struct Moments(u64);
+
+impl Moments {
+    fn new() -> Moments {
+        let seed = std::env::var("LSMDP_FAULT_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .unwrap()
+                    .as_nanos() as u64
+            });
+        eprintln!("fault moments from LSMDP_FAULT_SEED={seed}");
+        Moments(seed | 1)
+    }
+
+    /// A number in `range`.
+    fn pick(&mut self, range: std::ops::Range<u64>) -> u64 {
+        // xorshift64*
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        range.start + self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % (range.end - range.start)
+    }
+}
+
+/// The launcher's output once it exits; fails the test (killing it) if it
+/// is still running after `LONG`: a stall is a failure, not a wait.
+fn finish(mut child: Child) -> Output {
+    let started = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed() > LONG {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!("the run stalled:\n{}", String::from_utf8_lossy(&o.stdout));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// The undisturbed episode's record, from `lsmdp play`.
+fn undisturbed(dir: &std::path::Path) -> String {
+    play_record(
+        dir,
+        "play.jsonl",
+        &["--layout", TINY, "--levels", "1,0", "--ticks", TICKS],
+    )
+}
+
+/// Runs the tiny episode, and once the world reaches a random tick waits a
+/// random few milliseconds and does `fault` to the process of `role`
+/// (robot `robot`); then checks the episode completed with play's record.
+fn disturbed_run(name: &str, role: Role, robot: u32, moments: &mut Moments, fault: impl Fn(u32)) -> String {
+    let StartedRun {
+        dir,
+        out,
+        mut watcher,
+        child,
+        ..
+    } = start_run(name, &["--levels", "1,0", "--ticks", TICKS]);
+    let pid = watcher.pid_of(role, robot, LONG);
+    let tick = moments.pick(1..30) as u32;
+    watcher.until_tick(tick, LONG);
+    std::thread::sleep(Duration::from_millis(moments.pick(0..10)));
+    fault(pid);
+    let o = finish(child);
+    let printed = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{name} at tick {tick}: {printed}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+    assert_eq!(
+        comparable(&record),
+        comparable(&undisturbed(&dir)),
+        "{name} at tick {tick}: the record differs from play's\n{printed}"
+    );
+    printed
+}
+
+#[test]
+fn a_world_killed_at_random_moments_resumes_from_its_record() {
+    let mut moments = Moments::new();
+    for round in 0..3 {
+        let printed = disturbed_run(&format!("w{round}"), Role::World, 0, &mut moments, |pid| {
+            kill(pid, "-9")
+        });
+        assert!(printed.contains("restarting world (1 of 3)"), "{printed}");
+    }
+}
+
+#[test]
+fn robots_killed_at_random_moments_rejoin_within_the_default_deadline() {
+    let mut moments = Moments::new();
+    for round in 0..4 {
+        let robot = moments.pick(0..2) as u32;
+        let printed = disturbed_run(&format!("r{round}"), Role::Agent, robot, &mut moments, |pid| {
+            kill(pid, "-9")
+        });
+        let name = ["yellow", "red"][robot as usize];
+        assert!(printed.contains(&format!("restarting {name} (1 of 3)")), "{printed}");
+        assert!(!printed.contains("no answer"), "a tick was defaulted:\n{printed}");
+    }
+}
+
+#[test]
+fn a_robot_paused_and_continued_goes_on_without_a_restart() {
+    let mut moments = Moments::new();
+    let printed = disturbed_run("stop", Role::Agent, 1, &mut moments, |pid| {
+        kill(pid, "-STOP");
+        std::thread::sleep(Duration::from_secs(2));
+        kill(pid, "-CONT");
+    });
+    assert!(!printed.contains("restarting"), "{printed}");
+    // Signals that are not terminations end nothing either.
+    let printed = disturbed_run("urg", Role::Solver, 0, &mut moments, |pid| {
+        for signal in ["-URG", "-USR1", "-CONT", "-PROF"] {
+            kill(pid, signal);
+        }
+    });
+    assert!(
+        !printed.contains("restarting") && !printed.contains("exited"),
+        "{printed}"
+    );
+}
+
+#[test]
+fn a_run_whose_shell_exits_keeps_running() {
+    let dir = scratch("orphan");
+    let out = dir.join("run");
+    let log = dir.join("launcher.log");
+    let script = format!(
+        "{} run --layout {TINY} --levels 1,0 --ticks {TICKS} --out {} >{} 2>&1 &",
+        binary("lsmdp").display(),
+        out.display(),
+        log.display()
+    );
+    let status = std::process::Command::new("sh")
+        .args(["-c", &script])
+        .current_dir(root())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let started = Instant::now();
+    loop {
+        let printed = std::fs::read_to_string(&log).unwrap_or_default();
+        if printed.contains("episode complete") {
+            break;
+        }
+        assert!(
+            !printed.contains("interrupted") && started.elapsed() < LONG,
+            "the orphaned run stopped:\n{printed}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+    assert_eq!(comparable(&record), comparable(&undisturbed(&dir)));
+}
+
+#[test]
+fn runs_with_prefixes_p_and_p1_and_foreign_files_leave_each_other_alone() {
+    let p = prefix("pp");
+    let p1 = format!("{p}1");
+    let foreign: Vec<std::path::PathBuf> = [format!("{p}_dummy_test"), format!("{p}XYZ"), format!("{p}.notours")]
+        .iter()
+        .map(|n| std::path::Path::new("/dev/shm").join(n))
+        .collect();
+    for f in &foreign {
+        std::fs::write(f, b"not lsmdp's").unwrap();
+    }
+    let dir = scratch("pp");
+    let start = |prefix: &str, ticks: &str| {
+        let out = dir.join(prefix);
+        let child = spawn_lsmdp(&[
+            "run",
+            "--layout",
+            TINY,
+            "--levels",
+            "1,0",
+            "--ticks",
+            ticks,
+            "--prefix",
+            prefix,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        (out, child)
+    };
+    // p1 runs longer, so p ends (and cleans up) while p1 is mid-episode.
+    let (long_out, long) = start(&p1, "30");
+    let (short_out, short) = start(&p, "3");
+    for (out, child, want) in [(short_out, short, 3), (long_out, long, 30)] {
+        let o = finish(child);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+        let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+        assert_eq!(ticks(&record).len(), want);
+    }
+    for f in &foreign {
+        assert!(f.exists(), "{} was deleted", f.display());
+        let _ = std::fs::remove_file(f);
+    }
+}
