@@ -172,6 +172,16 @@ fn check(chunk: &[SolveRequest], answers: &[SolveResultMsg]) -> Result<Vec<Solve
     if let Some(e) = answers.iter().find_map(refusal) {
         return Err(Bad::Refused(e));
     }
+    // A solver that lost a warm start solves cold (its answer names the cold
+    // table): to the robot that is a lost table, as a restarted solver's are.
+    for (request, answer) in chunk.iter().zip(answers) {
+        if let Some(warm) = request.warm_start
+            && answer.table != request.table_id().0
+            && answer.table == request.cold().table_id().0
+        {
+            return Err(Bad::Refused(SolveError::UnknownTable(warm.0)));
+        }
+    }
     chunk
         .iter()
         .zip(answers)

@@ -241,15 +241,6 @@ impl SocialRobot {
         })
     }
 
-    /// Drops every remembered table id (warm starts, last solves), for when
-    /// the solver that held them is gone: the next plan starts cold.
-    pub fn forget_tables(&mut self) {
-        for node in &mut self.nodes {
-            node.slots.iter_mut().for_each(|s| *s = None);
-        }
-        self.own = None;
-    }
-
     /// Updates every node from the joint action taken at the state last
     /// planned from, then prunes. A node whose robot's action was `imposed`
     /// (the world defaulted it to stay) is left as it was: that robot chose nothing.

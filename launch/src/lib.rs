@@ -14,6 +14,7 @@ pub mod render;
 mod run_cmd;
 mod scaling_cmd;
 mod scenarios_cmd;
+mod soak_cmd;
 mod solve_cmd;
 pub mod supervisor;
 mod world_cmd;

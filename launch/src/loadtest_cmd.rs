@@ -330,7 +330,7 @@ fn drive(
                     let _ = c.kill();
                 }
             }
-            bail!("interrupted");
+            return Err(Failed("interrupted".into()).into());
         }
         while let Some(s) = stats.receive()? {
             last = Some(*s);

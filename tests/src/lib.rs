@@ -188,21 +188,8 @@ pub fn start_run(name: &str, args: &[&str]) -> StartedRun {
     }
 }
 
-/// A record's lines, parsed, with the solver-cache hit counts taken out: which
-/// robot's request reaches the shared solver first (and so is the one not
-/// answered from its cache) depends on timing between processes. Everything
-/// else — header, states, actions, beliefs, solves asked — is deterministic.
+/// A record's lines with the solver-cache hit counts taken out
+/// ([`world::record::comparable`]): what two runs of one episode share.
 pub fn comparable(record: &str) -> Vec<serde_json::Value> {
-    record
-        .lines()
-        .map(|l| {
-            let mut v: serde_json::Value = serde_json::from_str(l).expect("a JSON line");
-            if let Some(solves) = v.get_mut("solves").and_then(|s| s.as_array_mut()) {
-                for s in solves {
-                    s.as_object_mut().map(|o| o.remove("cached"));
-                }
-            }
-            v
-        })
-        .collect()
+    world::record::comparable(record).expect("a record")
 }

@@ -124,6 +124,53 @@ fn robots_killed_at_random_moments_rejoin_within_the_default_deadline() {
 }
 
 #[test]
+fn a_solver_killed_at_random_moments_leaves_the_record_as_it_was() {
+    // The robots solve their episode so far again on the new solver: the
+    // same requests in the same order give the same tables and beliefs.
+    let mut moments = Moments::new();
+    for round in 0..2 {
+        let printed = disturbed_run(&format!("s{round}"), Role::Solver, 0, &mut moments, |pid| {
+            kill(pid, "-9")
+        });
+        assert!(printed.contains("restarting solver (1 of 3)"), "{printed}");
+    }
+}
+
+#[test]
+fn soak_kills_a_process_per_episode_and_reports_recovery() {
+    let dir = scratch("soak");
+    let report = dir.join("soak.json");
+    let o = lsmdp(&[
+        "soak",
+        "--episodes",
+        "4",
+        "--ticks",
+        "16",
+        "--out",
+        dir.join("episodes").to_str().unwrap(),
+        "--json",
+        report.to_str().unwrap(),
+    ]);
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{printed}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        printed.contains("soak: 4 of 4 episodes completed with the undisturbed record"),
+        "{printed}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    for run in runs {
+        assert_eq!(
+            (run["completed"].as_bool(), run["equal"].as_bool()),
+            (Some(true), Some(true)),
+            "{run}"
+        );
+        assert!(run["recovery_ms"].as_f64().is_some_and(|ms| ms >= 0.0), "{run}");
+    }
+}
+
+#[test]
 fn a_robot_paused_and_continued_goes_on_without_a_restart() {
     let mut moments = Moments::new();
     let printed = disturbed_run("stop", Role::Agent, 1, &mut moments, |pid| {

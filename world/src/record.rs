@@ -235,6 +235,28 @@ impl Header {
     }
 }
 
+/// A record's lines, parsed, with the solver-cache hit counts taken out: which
+/// robot's request reaches a shared solver first (and so is the one not
+/// answered from its cache) depends on timing between processes. Everything
+/// else — header, states, actions, beliefs, solves asked — is deterministic,
+/// so two runs of one episode compare equal on these.
+pub fn comparable(record: &str) -> Result<Vec<serde_json::Value>, String> {
+    record
+        .lines()
+        .enumerate()
+        .map(|(n, l)| {
+            let mut v: serde_json::Value =
+                serde_json::from_str(l).map_err(|e| format!("line {}: not a record line: {e}", n + 1))?;
+            if let Some(solves) = v.get_mut("solves").and_then(|s| s.as_array_mut()) {
+                for s in solves {
+                    s.as_object_mut().map(|o| o.remove("cached"));
+                }
+            }
+            Ok(v)
+        })
+        .collect()
+}
+
 /// Parses [`Parameters`] from the JSON a launcher hands a world process.
 pub fn parse_parameters(text: &str) -> Result<Parameters, String> {
     serde_json::from_str(text).map_err(|e| format!("not record parameters: {e}"))

@@ -15,10 +15,18 @@ use crate::{Driver, Ports, last_actions, state_of};
 pub struct Social<'a> {
     layout: Layout,
     robot: SocialRobot,
+    /// Who the robot is and how it plans, to build it again.
+    spec: world::RobotSpec,
+    config: PlannerConfig,
     solver: BusSolver<'a>,
     /// The tick last planned, and that plan's solve counts.
     planned: Option<(u32, TickPlan)>,
+    /// Every state planned at, in order: what a rebuild replays.
+    history: Vec<WorldState>,
 }
+
+/// Rebuilds in a row after which a robot gives up (a solver that keeps losing tables).
+const MAX_REBUILDS: u32 = 3;
 
 impl<'a> Social<'a> {
     /// Robot `me` of `episode`, asking the run's solver.
@@ -36,27 +44,64 @@ impl<'a> Social<'a> {
         );
         Ok(Social {
             layout: episode.layout.clone(),
-            robot: SocialRobot::new(me, spec, config),
+            robot: SocialRobot::new(me, spec.clone(), config),
+            spec,
+            config,
             solver: BusSolver::new(bus, solve_timeout)?,
             planned: None,
+            history: Vec::new(),
         })
     }
+
+    /// Takes in the joint action that led to `msg`, when `msg` follows the
+    /// tick planned at before (`after`).
+    fn observe(&mut self, msg: &WorldState, after: Option<u32>) {
+        if after.is_some_and(|t| msg.tick == t + 1) {
+            // A robot the world defaulted did not choose its stay: nothing to learn from it.
+            let imposed = msg.defaulted.map(|d| d != 0);
+            self.robot.observe(last_actions(msg), imposed);
+        }
+    }
+
+    /// Plans at `msg`'s state.
+    fn plan_at(&mut self, msg: &WorldState) -> Result<TickPlan, Box<dyn Error>> {
+        let index = self.layout.index(&state_of(&self.layout, msg)?);
+        Ok(self.robot.plan(&mut self.solver, index)?)
+    }
+
+    /// A fresh robot taken through every state planned at so far, then
+    /// `current`'s joint action: the solver lost tables (it restarted), and
+    /// the same requests in the same order give the same tables again, so the
+    /// beliefs are the same too.
+    fn rebuild(&mut self, current: &WorldState) -> Result<(), Box<dyn Error>> {
+        self.robot = SocialRobot::new(self.robot.me(), self.spec.clone(), self.config);
+        let mut after = None;
+        for msg in self.history.clone() {
+            self.observe(&msg, after);
+            self.plan_at(&msg)?;
+            after = Some(msg.tick);
+        }
+        self.observe(current, after);
+        Ok(())
+    }
+}
+
+/// Whether a plan failed because the solver no longer holds a table it named.
+fn is_lost_table(e: &(dyn Error + 'static)) -> bool {
+    matches!(e.downcast_ref::<SolveError>(), Some(SolveError::UnknownTable(_)))
 }
 
 impl Driver for Social<'_> {
     /// Observes the last joint action, then plans and, for the latest state, acts.
     fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>> {
-        if let Some((tick, plan)) = self.planned.take() {
-            if msg.tick <= tick {
+        let previous = self.planned.take();
+        if let Some((tick, _)) = &previous {
+            if msg.tick <= *tick {
                 // A state already taken in (history sent again): skip.
-                self.planned = Some((tick, plan));
+                self.planned = previous;
                 return Ok(false);
             }
-            if msg.tick == tick + 1 {
-                // A robot the world defaulted did not choose its stay: nothing to learn from it.
-                let imposed = msg.defaulted.map(|d| d != 0);
-                self.robot.observe(last_actions(msg), imposed);
-            } else {
+            if msg.tick > tick + 1 {
                 eprintln!(
                     "lsmdp-agent {}: missed ticks {}..{}; beliefs not updated for them, planning at tick {}",
                     self.robot.me(),
@@ -65,28 +110,34 @@ impl Driver for Social<'_> {
                     msg.tick
                 );
             }
-            ports.send_telemetry(telemetry(&self.robot, msg.tick - 1, &plan))?;
         } else if msg.tick > 0 && self.robot.level() > 0 {
             // Joined mid-episode without the history: beliefs cannot be rebuilt.
             return Err(format!("joined at tick {} without the world's history", msg.tick).into());
         }
+        self.observe(msg, previous.as_ref().map(|p| p.0));
+        if let Some((_, plan)) = &previous {
+            ports.send_telemetry(telemetry(&self.robot, msg.tick - 1, plan))?;
+        }
         if msg.done != 0 {
             return Ok(true);
         }
-        let index = self.layout.index(&state_of(&self.layout, msg)?);
+        let mut rebuilds = 0;
         let plan = loop {
-            match self.robot.plan(&mut self.solver, index) {
+            match self.plan_at(msg) {
                 Ok(plan) => break plan,
-                Err(SolveError::UnknownTable(id)) => {
+                Err(e) if rebuilds < MAX_REBUILDS && is_lost_table(e.as_ref()) => {
+                    rebuilds += 1;
                     eprintln!(
-                        "lsmdp-agent {}: the solver lost table {id:016x}; planning from scratch",
-                        self.robot.me()
+                        "lsmdp-agent {}: {e}: the solver lost its tables; solving the {} ticks so far again",
+                        self.robot.me(),
+                        self.history.len()
                     );
-                    self.robot.forget_tables();
+                    self.rebuild(msg)?;
                 }
-                Err(e) => return Err(e.into()),
+                Err(e) => return Err(e),
             }
         };
+        self.history.push(*msg);
         if latest {
             ports.act(msg.tick, plan.action)?;
         }

@@ -1,0 +1,271 @@
+//! `lsmdp soak`: episodes of `lsmdp run`, each with one of its four
+//! processes SIGKILLed at a random moment, checked against the undisturbed
+//! episode's record (`lsmdp play`'s): how many completed with a full and
+//! equal record, and how long the run took to recover from each kill.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Process, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use bus_schemas::{Bus, Role};
+use serde::Serialize;
+use world::EpisodeArgs;
+
+use crate::cli::{Failed, emit};
+
+/// `lsmdp soak` flags.
+#[derive(clap::Args)]
+pub(crate) struct SoakArgs {
+    /// Episodes to run, one process killed in each.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    episodes: u32,
+    /// The episode [default: the tiny world, levels 1,0, 20 ticks].
+    #[command(flatten)]
+    episode: EpisodeArgs,
+    /// The seed of the kill moments [default: from the clock].
+    #[arg(long)]
+    kill_seed: Option<u64>,
+    /// The folder for the episodes' records and logs.
+    #[arg(long, value_name = "DIR", default_value = "lsmdp-soak")]
+    out: PathBuf,
+    /// Also write the report as JSON here.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+/// How long an episode may take before it counts as stalled.
+const STALL: Duration = Duration::from_secs(600);
+
+/// The processes a soak kills, as they say hello.
+const VICTIMS: [(&str, Role, u32); 4] = [
+    ("solver", Role::Solver, 0),
+    ("world", Role::World, 0),
+    ("yellow", Role::Agent, 0),
+    ("red", Role::Agent, 1),
+];
+
+/// One disturbed episode.
+#[derive(Serialize)]
+struct EpisodeReport {
+    episode: u32,
+    killed: &'static str,
+    /// The tick the world had reached when the kill came.
+    at_tick: u32,
+    /// From the kill to the world's first new tick after the killed process's
+    /// replacement said hello, in ms (none if it never came).
+    recovery_ms: Option<f64>,
+    completed: bool,
+    /// The record equals the undisturbed run's (cache hit counts aside).
+    equal: bool,
+    /// Why not, when not.
+    problem: Option<String>,
+}
+
+/// The whole soak.
+#[derive(Serialize)]
+struct SoakReport {
+    episodes: u32,
+    completed_equal: u32,
+    kill_seed: u64,
+    recovery_ms_mean: Option<f64>,
+    recovery_ms_max: Option<f64>,
+    runs: Vec<EpisodeReport>,
+}
+
+pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
+    // The soak's own defaults: small and quick, so a hundred episodes take minutes.
+    args.episode.layout.get_or_insert_with(|| "tiny".into());
+    args.episode.levels.get_or_insert([1, 0]);
+    args.episode.ticks.get_or_insert(20);
+    let episode = args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+    let exe = std::env::current_exe()?;
+    let reference = args.out.join("undisturbed.jsonl");
+    let play = Process::new(&exe)
+        .arg("play")
+        .args(args.episode.to_args())
+        .arg("--out")
+        .arg(&reference)
+        .stdout(Stdio::null())
+        .status()?;
+    if !play.success() {
+        bail!("lsmdp play of the undisturbed episode failed");
+    }
+    let reference = world::record::comparable(&std::fs::read_to_string(&reference)?)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", reference.display()))?;
+    let kill_seed = args.kill_seed.unwrap_or_else(|| {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_nanos() as u64)
+    });
+    let mut moments = Moments(kill_seed | 1);
+    let mut runs = Vec::new();
+    for k in 0..args.episodes {
+        let victim = VICTIMS[moments.pick(4) as usize];
+        // In the first half, so the kill lands mid-episode.
+        let tick = 1 + moments.pick(u64::from(episode.ticks / 2)) as u32;
+        let delay = Duration::from_millis(moments.pick(5));
+        let report = one_episode(&exe, &args, k, victim, tick, delay, &reference)?;
+        emit(&format!(
+            "episode {:>3}: killed {:<6} at tick {:>3}: {}{}\n",
+            k + 1,
+            report.killed,
+            report.at_tick,
+            match (report.completed, report.equal) {
+                (true, true) => "completed, record equal".to_string(),
+                (true, false) => "completed, record differs".to_string(),
+                _ => "did not complete".to_string(),
+            },
+            report
+                .recovery_ms
+                .map_or(String::new(), |ms| format!(", recovered in {ms:.0} ms"))
+        ))?;
+        runs.push(report);
+    }
+    let recoveries: Vec<f64> = runs.iter().filter_map(|r| r.recovery_ms).collect();
+    let report = SoakReport {
+        episodes: args.episodes,
+        completed_equal: runs.iter().filter(|r| r.completed && r.equal).count() as u32,
+        kill_seed,
+        recovery_ms_mean: (!recoveries.is_empty()).then(|| recoveries.iter().sum::<f64>() / recoveries.len() as f64),
+        recovery_ms_max: recoveries.iter().copied().reduce(f64::max),
+        runs,
+    };
+    emit(&format!(
+        "soak: {} of {} episodes completed with the undisturbed record; recovery mean {}, max {} (--kill-seed {kill_seed})\n",
+        report.completed_equal,
+        report.episodes,
+        report.recovery_ms_mean.map_or("-".into(), |ms| format!("{ms:.0} ms")),
+        report.recovery_ms_max.map_or("-".into(), |ms| format!("{ms:.0} ms")),
+    ))?;
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if report.completed_equal < report.episodes {
+        return Err(Failed(format!(
+            "{} of {} episodes did not complete with the undisturbed record; see {}",
+            report.episodes - report.completed_equal,
+            report.episodes,
+            args.out.display()
+        ))
+        .into());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs episode `k`, kills `victim` once the world reaches `tick` and `delay`
+/// has passed, and reports how it went.
+fn one_episode(
+    exe: &Path,
+    args: &SoakArgs,
+    k: u32,
+    victim: (&'static str, Role, u32),
+    tick: u32,
+    delay: Duration,
+    reference: &[serde_json::Value],
+) -> anyhow::Result<EpisodeReport> {
+    let prefix = format!("soak{}_{k}", std::process::id());
+    let bus = Bus::join(&prefix, "soak")?;
+    let hello = bus.hello_subscriber()?;
+    let states = bus.world_state_subscriber()?;
+    let out = args.out.join(format!("episode-{k}"));
+    let log = std::fs::File::create(args.out.join(format!("episode-{k}.log")))?;
+    let mut child: Child = Process::new(exe)
+        .arg("run")
+        .args(args.episode.to_args())
+        .args(["--prefix", &prefix, "--out"])
+        .arg(&out)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()?;
+    let started = Instant::now();
+    let (name, role, robot) = victim;
+    let mut report = EpisodeReport {
+        episode: k,
+        killed: name,
+        at_tick: 0,
+        recovery_ms: None,
+        completed: false,
+        equal: false,
+        problem: None,
+    };
+    let mut pid = None;
+    let mut seen = 0;
+    // When the kill came, and the tick reached then; whether a replacement said hello since.
+    let mut killed: Option<(Instant, u32)> = None;
+    let mut replaced = false;
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break Some(status);
+        }
+        if started.elapsed() > STALL || !bus.wait(Duration::from_millis(1)) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        while let Some(h) = hello.receive()? {
+            if h.role == role as u32 && (role != Role::Agent || h.robot == robot) {
+                replaced |= pid.is_some_and(|p| p != h.pid);
+                pid.get_or_insert(h.pid);
+            }
+        }
+        while let Some(s) = states.receive()? {
+            if let Some((at, last)) = killed
+                && replaced
+                && report.recovery_ms.is_none()
+                && s.tick > last
+            {
+                report.recovery_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+            }
+            seen = seen.max(s.tick);
+        }
+        if let (None, Some(p)) = (killed, pid)
+            && seen >= tick
+        {
+            std::thread::sleep(delay);
+            let at = Instant::now();
+            let _ = Process::new("kill").args(["-9", &p.to_string()]).status();
+            // States that came while the kill was on its way were published before it.
+            while let Some(s) = states.receive()? {
+                seen = seen.max(s.tick);
+            }
+            report.at_tick = seen;
+            killed = Some((at, seen));
+        }
+    };
+    drop((hello, states, bus));
+    Bus::remove_leftovers(&prefix);
+    report.completed = status.is_some_and(|s| s.success());
+    if killed.is_none() {
+        report.problem = Some("the episode ended before the kill".into());
+    } else if !report.completed {
+        report.problem = Some(match status {
+            None => format!("stalled for {} s", STALL.as_secs()),
+            Some(s) => format!("lsmdp run {}", crate::supervisor::describe(s)),
+        });
+    } else {
+        let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap_or_default();
+        match world::record::comparable(&record) {
+            Ok(lines) if lines == reference => report.equal = true,
+            Ok(_) => report.problem = Some("the record differs from the undisturbed run's".into()),
+            Err(e) => report.problem = Some(e),
+        }
+    }
+    Ok(report)
+}
+
+/// The kill moments: xorshift64* from the seed, so a soak can be replayed.
+struct Moments(u64);
+
+impl Moments {
+    /// A number in `0..n`.
+    fn pick(&mut self, n: u64) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % n.max(1)
+    }
+}
