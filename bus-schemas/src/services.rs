@@ -233,6 +233,23 @@ impl Bus {
         dead.iter().map(|p| Bus::remove_leftovers(p)).sum()
     }
 
+    /// Whether a live process of this run joined its bus as `name` (the
+    /// solver joins as `solver`, the world as `world`).
+    pub fn has_live_node(&self, name: &str) -> bool {
+        use iceoryx2::node::NodeView;
+        let mut found = false;
+        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = &state
+                && view.details().as_ref().is_some_and(|d| d.name().as_str() == name)
+            {
+                found = true;
+                return CallbackProgression::Stop;
+            }
+            CallbackProgression::Continue
+        });
+        found
+    }
+
     /// Frees what processes that died left on this run's bus.
     pub fn cleanup_dead_nodes(&self) {
         let _ = self.node.try_cleanup_dead_nodes();

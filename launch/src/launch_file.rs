@@ -221,6 +221,9 @@ impl LaunchFile {
     pub fn check(&self) -> Result<(), String> {
         self.planner.check()?;
         self.pruning.check()?;
+        if self.deadline_ms == 0 {
+            return Err("a deadline_ms of 0 leaves no robot time to answer".into());
+        }
         let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
         if count(Kind::Solver) != 1 || count(Kind::World) != 1 {
             return Err("a run needs exactly one solver and one world process".into());
@@ -244,6 +247,12 @@ impl LaunchFile {
             if (p.kind == Kind::Scripted) != p.plan.is_some() {
                 return Err(format!(
                     "process {}: a scripted robot, and only one, has a plan",
+                    p.name
+                ));
+            }
+            if p.deadline_ms == Some(0) {
+                return Err(format!(
+                    "process {}: a deadline_ms of 0 leaves no time to answer",
                     p.name
                 ));
             }

@@ -173,6 +173,12 @@ fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<
     let stats = bus.stats_subscriber()?;
     let hello = bus.hello_subscriber()?;
     let mut own = match &args.attach {
+        Some(_) if !bus.has_live_node("solver") => {
+            return Err(Failed(format!(
+                "no solver is serving on bus prefix {prefix} (an `lsmdp run --prefix {prefix}` starts one)"
+            ))
+            .into());
+        }
         Some(_) => None,
         None => Some(start_solver(args, &bin_dir, &work, &prefix, &hello, &bus)?),
     };

@@ -23,7 +23,7 @@ pub(crate) struct RunArgs {
     #[command(flatten)]
     prune: PruneArgs,
     /// How long the world waits for each robot's action, in ms.
-    #[arg(long, default_value_t = DEFAULT_DEADLINE_MS)]
+    #[arg(long, default_value_t = DEFAULT_DEADLINE_MS, value_parser = clap::value_parser!(u64).range(1..))]
     deadline_ms: u64,
     /// The folder for the record and every process's log.
     #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{rejected, stdout};
+use common::{rejected, rejected_with, stdout, temp};
 
 #[test]
 fn show_draws_the_paper_world() {
@@ -151,4 +151,16 @@ fn bad_layout_files() {
         assert!(err.contains(name) && err.contains(expected), "{name}: {err}");
     }
     assert!(rejected(&["world", "show", "--layout", "no/such.toml"]).contains("no/such.toml: cannot read"));
+}
+
+#[test]
+fn run_refuses_bad_values_before_anything_starts() {
+    let out = temp("never-started");
+    let dir = out.to_str().unwrap();
+    rejected_with(&["run", "--prefix", "a.b", "--out", dir], "bus prefix `a.b`");
+    rejected_with(&["run", "--prefix", &"p".repeat(33), "--out", dir], "1 to 32");
+    rejected_with(&["run", "--deadline-ms", "0", "--out", dir], "--deadline-ms");
+    rejected_with(&["run", "--max-sweeps", "4294967295", "--out", dir], "from 1 to 10000");
+    rejected_with(&["run", "--threads", "100000", "--out", dir], "this machine has");
+    assert!(!out.exists(), "a refused run made its folder");
 }

@@ -151,3 +151,45 @@ fn bad_load_test_input_gets_one_line() {
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(String::from_utf8_lossy(&o.stderr).lines().count(), 1);
 }
+
+#[test]
+fn the_tiny_world_load_test_answers_every_batch_run_after_run() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("tinyload");
+    // Many short tests in a row (the lone client that once stalled), a
+    // crowded one, and a long fixed count (reports far past a pipe's 64 KiB).
+    let runs: Vec<Vec<&str>> = std::iter::repeat_n(vec!["--clients", "1", "--duration", "1"], 6)
+        .chain([
+            vec!["--clients", "8", "--duration", "2"],
+            vec!["--clients", "1", "--requests", "10000"],
+        ])
+        .collect();
+    for (k, run) in runs.iter().enumerate() {
+        let out = dir.join(format!("summary-{k}.json"));
+        let mut args = vec!["loadtest", "--layout", "tiny", "--out", out.to_str().unwrap()];
+        args.extend(run);
+        let o = lsmdp(&args);
+        assert!(o.status.success(), "{run:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let s = summary(&out);
+        let e = &s["exchanges"];
+        assert!(adds_up(e) && e["sent"].as_u64() > Some(0), "{run:?}: {e}");
+        assert_eq!(e["sent"], e["answered"], "{run:?}: a batch went unanswered: {e}");
+    }
+    assert_eq!(summary(&dir.join("summary-7.json"))["exchanges"]["answered"], 10000);
+}
+
+#[test]
+fn attaching_to_a_prefix_without_a_solver_says_so() {
+    let o = lsmdp(&[
+        "loadtest",
+        "--layout",
+        "tiny",
+        "--duration",
+        "1",
+        "--attach",
+        "nosolverhere",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("no solver is serving on bus prefix nosolverhere"), "{err}");
+}
