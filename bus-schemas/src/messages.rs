@@ -110,6 +110,25 @@ pub struct WorldState {
     pub reserved: [u8; 3],
 }
 
+impl WorldState {
+    /// The state message of `tick` of an episode of `horizon` ticks, in
+    /// `state`, after the joint action and defaults of the tick before
+    /// (`previous`; none at tick 0). The world sends these; a robot rebuilding
+    /// from a record makes the same ones.
+    pub fn at(tick: u32, horizon: u32, state: [u8; 8], previous: Option<([u8; 2], [bool; 2])>) -> WorldState {
+        WorldState {
+            schema: SCHEMA_VERSION,
+            tick,
+            horizon,
+            state,
+            last_actions: previous.map_or([0; 2], |p| p.0),
+            defaulted: previous.map_or([0; 2], |p| p.1.map(u8::from)),
+            done: u8::from(tick == horizon),
+            reserved: [0; 3],
+        }
+    }
+}
+
 /// A robot's action for one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]

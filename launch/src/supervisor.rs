@@ -327,6 +327,7 @@ fn arguments(
             let kind = spec.kind.agent().expect("a robot").name();
             args.extend(["--robot".into(), spec.robot.unwrap_or(0).to_string()]);
             args.extend(["--kind".into(), kind.into()]);
+            args.extend(["--record".into(), out.join("record.jsonl").display().to_string()]);
             if let Some(plan) = &spec.plan {
                 args.extend(["--plan".into(), plan.display().to_string()]);
             }

@@ -43,18 +43,35 @@ impl Moments {
 }
 
 /// The launcher's output once it exits; fails the test (killing it) if it
-/// is still running after `LONG`: a stall is a failure, not a wait.
+/// is still running after `LONG`: a stall is a failure, not a wait. Its
+/// output is read as it comes, so a long episode never fills the pipe.
 fn finish(mut child: Child) -> Output {
+    use std::io::Read;
+    let mut stdout = child.stdout.take().expect("piped");
+    let reader = std::thread::spawn(move || {
+        let mut text = Vec::new();
+        let _ = stdout.read_to_end(&mut text);
+        text
+    });
     let started = Instant::now();
-    while child.try_wait().unwrap().is_none() {
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
         if started.elapsed() > LONG {
             let _ = child.kill();
-            let o = child.wait_with_output().unwrap();
-            panic!("the run stalled:\n{}", String::from_utf8_lossy(&o.stdout));
+            let _ = child.wait();
+            let printed = reader.join().unwrap();
+            panic!("the run stalled:\n{}", String::from_utf8_lossy(&printed));
         }
         std::thread::sleep(Duration::from_millis(20));
+    };
+    let stderr = child.wait_with_output().map(|o| o.stderr).unwrap_or_default();
+    Output {
+        status,
+        stdout: reader.join().unwrap(),
+        stderr,
     }
-    child.wait_with_output().unwrap()
 }
 
 /// The undisturbed episode's record, from `lsmdp play`.
@@ -266,4 +283,32 @@ fn runs_with_prefixes_p_and_p1_and_foreign_files_leave_each_other_alone() {
         assert!(f.exists(), "{} was deleted", f.display());
         let _ = std::fs::remove_file(f);
     }
+}
+
+#[test]
+fn a_robot_killed_after_the_bus_history_rejoins_from_the_record() {
+    // The bus keeps 1024 ticks of history; the rest comes from the record.
+    let StartedRun {
+        dir,
+        out,
+        mut watcher,
+        child,
+        ..
+    } = start_run("long", &["--levels", "1,0", "--ticks", "1200"]);
+    let pid = watcher.pid_of(Role::Agent, 1, LONG);
+    watcher.until_tick(1100, LONG);
+    kill(pid, "-9");
+    let o = finish(child);
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{printed}");
+    assert!(printed.contains("restarting red (1 of 3)"), "{printed}");
+    let log = std::fs::read_to_string(out.join("red.log")).unwrap();
+    assert!(log.contains("ticks before it from"), "{log}");
+    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+    let play = play_record(
+        &dir,
+        "play.jsonl",
+        &["--layout", TINY, "--levels", "1,0", "--ticks", "1200"],
+    );
+    assert_eq!(comparable(&record), comparable(&play));
 }

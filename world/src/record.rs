@@ -151,51 +151,33 @@ impl RecordWriter {
     /// Reopens the record a world that died was writing, to go on from it:
     /// its header must be `header`; every complete tick line is kept and
     /// returned, a line cut off mid-write is dropped, and later ticks are
-    /// appended. A record that does not exist yet is created.
+    /// appended. A record that does not exist yet, or holds no whole line, is
+    /// created.
     pub fn resume(path: &Path, header: &Header) -> Result<(RecordWriter, Vec<Tick>), String> {
         let name = path.display();
         let text = match std::fs::read_to_string(path) {
             Ok(text) => text,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                let writer = RecordWriter::create(path, header).map_err(|e| format!("{name}: {e}"))?;
-                return Ok((writer, Vec::new()));
-            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
             Err(e) => return Err(format!("{name}: cannot read the record to resume: {e}")),
         };
-        let mut kept = 0;
-        let mut ticks = Vec::new();
-        // Only lines ending in a newline were written whole.
-        for (n, line) in text.split_inclusive('\n').filter(|l| l.ends_with('\n')).enumerate() {
-            let bad = |e: serde_json::Error| format!("{name}:{}: cannot resume from this record: {e}", n + 1);
-            if n == 0 {
-                let found: Header = serde_json::from_str(line).map_err(bad)?;
-                if &found != header {
-                    return Err(format!("{name}:1: the record is of another episode; not resuming it"));
-                }
-            } else {
-                let tick: Tick = serde_json::from_str(line).map_err(bad)?;
-                if tick.tick as usize != n - 1 {
-                    return Err(format!("{name}:{}: tick {} where {} was due", n + 1, tick.tick, n - 1));
-                }
-                ticks.push(tick);
-            }
-            kept += line.len();
-        }
-        if kept == 0 {
+        let Some(found) = WholeRecord::parse(&text, &name.to_string())? else {
             let writer = RecordWriter::create(path, header).map_err(|e| format!("{name}: {e}"))?;
             return Ok((writer, Vec::new()));
+        };
+        if &found.header != header {
+            return Err(format!("{name}:1: the record is of another episode; not resuming it"));
         }
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(path)
             .map_err(|e| format!("{name}: cannot reopen the record: {e}"))?;
-        file.set_len(kept as u64)
+        file.set_len(found.bytes as u64)
             .map_err(|e| format!("{name}: cannot drop a cut-off line: {e}"))?;
         Ok((
             RecordWriter {
                 out: BufWriter::new(file),
             },
-            ticks,
+            found.ticks,
         ))
     }
 
@@ -232,6 +214,51 @@ impl Header {
             seed: episode.seed,
             parameters,
         }
+    }
+}
+
+/// The whole lines of a record that may still be being written (or was cut
+/// off by a kill): its header and its complete ticks.
+pub struct WholeRecord {
+    /// The first line.
+    pub header: Header,
+    /// Every complete tick line, in order from tick 0.
+    pub ticks: Vec<Tick>,
+    /// The bytes those lines take: where a cut-off line begins.
+    pub bytes: usize,
+}
+
+impl WholeRecord {
+    /// Reads the record at `path`.
+    pub fn read(path: &Path) -> Result<WholeRecord, String> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{name}: cannot read the record: {e}"))?;
+        WholeRecord::parse(&text, &name)?.ok_or_else(|| format!("{name}: no header line"))
+    }
+
+    /// The whole lines of `text` (`None` when it has not even a whole
+    /// header); `name` names it in errors, with the line.
+    pub fn parse(text: &str, name: &str) -> Result<Option<WholeRecord>, String> {
+        let mut lines = text.split_inclusive('\n').filter(|l| l.ends_with('\n'));
+        let Some(first) = lines.next() else {
+            return Ok(None);
+        };
+        let bad = |n: usize, e: serde_json::Error| format!("{name}:{n}: not a record line: {e}");
+        let header: Header = serde_json::from_str(first).map_err(|e| bad(1, e))?;
+        let mut record = WholeRecord {
+            header,
+            ticks: Vec::new(),
+            bytes: first.len(),
+        };
+        for (k, line) in lines.enumerate() {
+            let tick: Tick = serde_json::from_str(line).map_err(|e| bad(k + 2, e))?;
+            if tick.tick as usize != k {
+                return Err(format!("{name}:{}: tick {} where {k} was due", k + 2, tick.tick));
+            }
+            record.ticks.push(tick);
+            record.bytes += line.len();
+        }
+        Ok(Some(record))
     }
 }
 

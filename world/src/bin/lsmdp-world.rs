@@ -116,7 +116,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         }
         send(
             &states,
-            state_message(line.tick, episode.ticks, at(&world.state()), previous),
+            WorldState::at(line.tick, episode.ticks, at(&world.state()), previous),
             "lsmdp/world/state",
         )?;
         let actions = line.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
@@ -141,7 +141,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let mut played: Option<Played> = None;
     for tick in recorded.len() as u32..=episode.ticks {
         let done = tick == episode.ticks;
-        let message = state_message(tick, episode.ticks, layout.state_flat(&world.state()), previous);
+        let message = WorldState::at(tick, episode.ticks, layout.state_flat(&world.state()), previous);
         send(&states, message, "lsmdp/world/state")?;
         let waiting = Waiting {
             tick,
@@ -207,20 +207,6 @@ fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error
         }
     }
     Ok(false)
-}
-
-/// The state message of `tick`, after the joint action and defaults in `previous`.
-fn state_message(tick: u32, horizon: u32, state: [u8; 8], previous: Option<([u8; 2], [bool; 2])>) -> WorldState {
-    WorldState {
-        schema: SCHEMA_VERSION,
-        tick,
-        horizon,
-        state,
-        last_actions: previous.map_or([0; 2], |p| p.0),
-        defaulted: previous.map_or([0; 2], |p| p.1.map(u8::from)),
-        done: u8::from(tick == horizon),
-        reserved: [0; 3],
-    }
 }
 
 /// What the world waits for in one tick.

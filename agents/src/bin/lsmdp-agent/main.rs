@@ -48,6 +48,10 @@ struct Args {
     planner: PlannerArgs,
     #[command(flatten)]
     prune: PruneArgs,
+    /// The world's record: where a robot that joins later than the bus's
+    /// history reaches back (1024 ticks) finds the ticks before it.
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     /// How long one solve batch may wait before it is sent again, in ms.
     #[arg(long, default_value_t = 600_000)]
     solve_timeout_ms: u64,
@@ -214,8 +218,36 @@ fn run(args: &Args) -> Result<(), Box<dyn Error>> {
         AgentKind::Human => Box::new(human::Human::new(&bus, &layout, me)?),
     };
     let _hello = bus.say_hello(Role::Agent, me)?;
-    follow(&bus, &commands, &states, &ports, driver.as_mut())?;
+    follow(
+        &bus,
+        &commands,
+        &states,
+        &ports,
+        driver.as_mut(),
+        args.record.as_deref(),
+    )?;
     Ok(())
+}
+
+/// The states of ticks `0..first` as the world sent them, rebuilt from its
+/// record, for a robot whose bus history begins at `first`.
+fn states_before(first: &WorldState, record: &std::path::Path) -> Result<Vec<WorldState>, Box<dyn Error>> {
+    let ticks = world::record::WholeRecord::read(record)?.ticks;
+    let wanted = first.tick as usize;
+    if ticks.len() < wanted {
+        return Err(format!(
+            "{}: holds {} ticks, the bus's history begins at tick {wanted}",
+            record.display(),
+            ticks.len()
+        )
+        .into());
+    }
+    Ok((0..wanted)
+        .map(|j| {
+            let previous = j.checked_sub(1).map(|p| (ticks[p].actions, ticks[p].defaulted));
+            WorldState::at(j as u32, first.horizon, ticks[j].state, previous)
+        })
+        .collect())
 }
 
 /// Feeds the driver every world state until the episode ends, the launcher
@@ -226,7 +258,9 @@ fn follow(
     states: &Sub<WorldState>,
     ports: &Ports,
     driver: &mut dyn Driver,
+    record: Option<&std::path::Path>,
 ) -> Result<(), Box<dyn Error>> {
+    let mut joined = false;
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = commands.receive()? {
             if c.command == Command::STOP {
@@ -243,6 +277,23 @@ fn follow(
                 .into());
             }
             pending.push(*sample);
+        }
+        if let Some(first) = pending.first().filter(|_| !joined).copied() {
+            joined = true;
+            if first.tick > 0
+                && let Some(record) = record
+            {
+                // Joined later than the bus's history reaches back: the rest is in the record.
+                let mut all = states_before(&first, record)?;
+                eprintln!(
+                    "lsmdp-agent {}: the bus's history begins at tick {}; ticks before it from {}",
+                    ports.me,
+                    first.tick,
+                    record.display()
+                );
+                all.append(&mut pending);
+                pending = all;
+            }
         }
         let count = pending.len();
         for (i, msg) in pending.into_iter().enumerate() {
