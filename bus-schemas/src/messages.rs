@@ -3,7 +3,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every message below, announced in each [`Hello`].
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Marks a [`Hello`] as ours, whatever its version.
 pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
@@ -68,9 +68,20 @@ pub struct Command {
     pub schema: u32,
     /// [`Command::START`] or [`Command::STOP`].
     pub command: u32,
+    /// The run's token ([`crate::RUN_TOKEN`]): processes obey only their own launcher.
+    pub token: u64,
 }
 
 impl Command {
+    /// `command` from the launcher holding `token`.
+    pub fn new(command: u32, token: u64) -> Command {
+        Command {
+            schema: SCHEMA_VERSION,
+            command,
+            token,
+        }
+    }
+
     /// The world starts ticking.
     pub const START: u32 = 1;
     /// Everyone exits cleanly.

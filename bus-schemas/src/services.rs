@@ -68,11 +68,25 @@ pub struct Bus {
     /// The launcher this process was started by, when it was: once that
     /// process is gone, so is the run.
     launcher: Option<u32>,
+    /// The run's token from that launcher: only commands carrying it are obeyed.
+    token: Option<u64>,
 }
 
 /// The environment variable in which a launcher (`lsmdp run`, `lsmdp
 /// loadtest`) gives the processes it starts its pid: they end with it.
 pub const LAUNCHER_PID: &str = "LSMDP_LAUNCHER_PID";
+
+/// The environment variable in which a launcher gives the processes it
+/// starts the run's token: they obey only commands that carry it.
+pub const RUN_TOKEN: &str = "LSMDP_RUN_TOKEN";
+
+/// A fresh, unguessable run token for a launcher to hand its processes.
+pub fn new_run_token() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u32(std::process::id());
+    h.finish()
+}
 
 /// Set by SIGINT, SIGTERM or SIGHUP: the only signals that end a process
 /// (besides SIGKILL). Others (SIGCONT after a pause, SIGURG, SIGUSR1, ...) do not.
@@ -169,10 +183,12 @@ impl Bus {
             .ok()
             .and_then(|v| v.parse::<u32>().ok())
             .filter(|&pid| pid == parent);
+        let token = std::env::var(RUN_TOKEN).ok().and_then(|v| v.parse().ok());
         Ok(Bus {
             node,
             prefix: prefix.to_string(),
             launcher,
+            token,
         })
     }
 
@@ -231,6 +247,21 @@ impl Bus {
         dead.sort();
         dead.dedup();
         dead.iter().map(|p| Bus::remove_leftovers(p)).sum()
+    }
+
+    /// Whether to obey `command`: this schema, and from this process's own
+    /// launcher (its token) when it was started by one; any other is said
+    /// once on stderr and ignored.
+    pub fn obeys(&self, command: &Command) -> bool {
+        let ours = command.schema == SCHEMA_VERSION && self.token.is_none_or(|t| t == command.token);
+        if !ours {
+            eprintln!(
+                "{}: ignored a command ({}) that is not from this run's launcher",
+                self.node.name(),
+                command.command
+            );
+        }
+        ours
     }
 
     /// Whether a live process of this run joined its bus as `name` (the

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use agents::args::PlannerArgs;
 use anyhow::{Context, bail};
-use bus_schemas::{Bus, Command, Role, SCHEMA_VERSION, SolverStatsMsg, Sub, send};
+use bus_schemas::{Bus, Command, Role, SolverStatsMsg, Sub, send};
 use serde::Deserialize;
 use solver::BackendChoice;
 
@@ -155,6 +155,8 @@ fn sweep_table(summaries: &[Summary]) -> String {
 struct OwnSolver {
     child: Child,
     log: PathBuf,
+    /// The token its commands carry.
+    token: u64,
 }
 
 /// One load test with `clients` clients.
@@ -197,10 +199,7 @@ fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<
         let commands = bus.command_publisher()?;
         let _ = send(
             &commands,
-            Command {
-                schema: SCHEMA_VERSION,
-                command: Command::STOP,
-            },
+            Command::new(Command::STOP, solver.token),
             "lsmdp/control/command",
         );
         let stopped = Instant::now();
@@ -237,8 +236,11 @@ fn start_solver(
         threads: args.threads,
         ..PlannerArgs::default()
     };
+    let token = bus_schemas::new_run_token();
     let mut command = Process::new(bin_dir.join("lsmdp-solver"));
-    command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
+    command
+        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
+        .env(bus_schemas::RUN_TOKEN, token.to_string());
     command.args(["--prefix", prefix]).args(planner.solver_args());
     command.args(["--queue-capacity", &args.queue_capacity.to_string()]);
     if let Some(layout) = &args.layout.layout {
@@ -259,7 +261,7 @@ fn start_solver(
                     let _ = child.kill();
                     bail!("{refusal}");
                 }
-                return Ok(OwnSolver { child, log });
+                return Ok(OwnSolver { child, log, token });
             }
         }
         if let Some(status) = child.try_wait()? {

@@ -12,7 +12,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow, bail};
-use bus_schemas::{Bus, Command as BusCommand, HELLO_MAGIC, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState};
+use bus_schemas::{Bus, Command as BusCommand, HELLO_MAGIC, Role, Sub, Telemetry, WorldState};
 use bus_schemas::{Hello, check_schema, send};
 use world::entity::ROBOT_NAMES;
 
@@ -72,7 +72,10 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         states: bus.world_state_subscriber()?,
         telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
     };
-    let commands = bus.command_publisher()?;
+    let commands = Orders {
+        publisher: bus.command_publisher()?,
+        token: bus_schemas::new_run_token(),
+    };
     let bin_dir = std::env::current_exe()?
         .parent()
         .map(Path::to_path_buf)
@@ -103,14 +106,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
     ))?;
     let result = supervise(&mut console, &bus, &ears, &commands, &mut managed, &bin_dir, out)
         .map_err(|e| anyhow::Error::new(crate::cli::Failed(format!("{e:#}"))));
-    let _ = send(
-        &commands,
-        BusCommand {
-            schema: SCHEMA_VERSION,
-            command: BusCommand::STOP,
-        },
-        "lsmdp/control/command",
-    );
+    let _ = commands.send(BusCommand::STOP);
     stop_all(&mut managed);
     bus.cleanup_dead_nodes();
     drop((ears, commands, bus));
@@ -147,20 +143,16 @@ fn supervise(
     console: &mut Console,
     bus: &Bus,
     ears: &Ears,
-    commands: &bus_schemas::Pub<BusCommand>,
+    commands: &Orders,
     managed: &mut [Managed],
     bin_dir: &Path,
     out: &Path,
 ) -> anyhow::Result<Ending> {
     for m in managed.iter_mut() {
-        spawn(m, bin_dir, out)?;
+        spawn(m, bin_dir, out, commands.token)?;
         wait_ready(bus, ears, m, out)?;
     }
-    let start = BusCommand {
-        schema: SCHEMA_VERSION,
-        command: BusCommand::START,
-    };
-    send(commands, start, "lsmdp/control/command")?;
+    commands.send(BusCommand::START)?;
     let mut progress = Progress::default();
     loop {
         if !bus.wait(Duration::from_millis(10)) {
@@ -182,7 +174,7 @@ fn supervise(
                 }
                 if let Some(robot) = m.spec.robot.filter(|_| m.spec.kind.agent().is_some()) {
                     // A robot that left before the end (asked to): the world stops waiting for it.
-                    tell_world_gone(commands, usize::from(robot))?;
+                    commands.send(BusCommand::gone(usize::from(robot)))?;
                 }
                 continue;
             }
@@ -206,13 +198,13 @@ fn supervise(
                     // The episode goes on from the record, not from tick 0.
                     m.args.push("--resume".into());
                 }
-                spawn(m, bin_dir, out)?;
+                spawn(m, bin_dir, out, commands.token)?;
             } else if let Some(robot) = m.spec.robot.filter(|_| m.spec.kind.agent().is_some()) {
                 console.say(&format!(
                     "lsmdp run: {} stays for the rest of the episode\n",
                     m.spec.name
                 ))?;
-                tell_world_gone(commands, usize::from(robot))?;
+                commands.send(BusCommand::gone(usize::from(robot)))?;
             } else {
                 bail!(
                     "{} {}; see {}",
@@ -225,13 +217,19 @@ fn supervise(
     }
 }
 
-/// Tells the world that `robot` is gone for good: it stops waiting for it.
-fn tell_world_gone(commands: &bus_schemas::Pub<BusCommand>, robot: usize) -> anyhow::Result<()> {
-    let gone = BusCommand {
-        schema: SCHEMA_VERSION,
-        command: BusCommand::gone(robot),
-    };
-    Ok(send(commands, gone, "lsmdp/control/command")?)
+/// The launcher's commands to its run, carrying the run's token: the
+/// processes it started obey no one else's.
+struct Orders {
+    publisher: bus_schemas::Pub<BusCommand>,
+    token: u64,
+}
+
+impl Orders {
+    /// Sends `command` (a robot gone for good: the world stops waiting for it).
+    fn send(&self, command: u32) -> anyhow::Result<()> {
+        let message = BusCommand::new(command, self.token);
+        Ok(send(&self.publisher, message, "lsmdp/control/command")?)
+    }
 }
 
 /// The per-tick lines: a tick is shown once both robots' beliefs after it
@@ -362,7 +360,7 @@ fn last_log_line(out: &Path, spec: &ProcessSpec) -> String {
     text.lines().last().unwrap_or("").to_string()
 }
 
-fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
+fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Result<()> {
     let exe = bin_dir.join(binary(m.spec.kind));
     if !exe.exists() {
         bail!(
@@ -381,7 +379,8 @@ fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path) -> anyhow::Result<()> {
     command
         .args(&m.args)
         .stderr(log.try_clone()?)
-        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
+        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
+        .env(bus_schemas::RUN_TOKEN, token.to_string());
     if m.spec.kind == Kind::Human {
         // The human's screen is this terminal.
         command.stdin(Stdio::inherit()).stdout(Stdio::inherit());

@@ -312,3 +312,28 @@ fn a_robot_killed_after_the_bus_history_rejoins_from_the_record() {
     );
     assert_eq!(comparable(&record), comparable(&play));
 }
+
+#[test]
+fn a_stop_from_anyone_but_the_launcher_is_ignored() {
+    let mut moments = Moments::new();
+    let StartedRun {
+        dir,
+        out,
+        prefix,
+        mut watcher,
+        child,
+    } = start_run("rogue", &["--levels", "1,0", "--ticks", TICKS]);
+    let rogue = bus_schemas::Bus::join(&prefix, "rogue").unwrap();
+    let commands = rogue.command_publisher().unwrap();
+    watcher.until_tick(moments.pick(1..20) as u32, LONG);
+    for token in [0, 1, u64::MAX] {
+        let stop = bus_schemas::Command::new(bus_schemas::Command::STOP, token);
+        bus_schemas::send(&commands, stop, "lsmdp/control/command").unwrap();
+    }
+    let o = finish(child);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+    assert_eq!(comparable(&record), comparable(&undisturbed(&dir)));
+    let log = std::fs::read_to_string(out.join("world.log")).unwrap();
+    assert!(log.contains("not from this run's launcher"), "{log}");
+}

@@ -99,7 +99,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut counts = Counts::default();
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = commands.receive()? {
-            if c.command == Command::STOP {
+            if bus.obeys(&c) && c.command == Command::STOP {
                 eprintln!("lsmdp-solver: stop");
                 return Ok(());
             }

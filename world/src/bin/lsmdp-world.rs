@@ -199,6 +199,9 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
 fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error::Error>> {
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = inputs.commands.receive()? {
+            if !bus.obeys(&c) {
+                continue;
+            }
             match c.command {
                 Command::START => return Ok(true),
                 Command::STOP => return Ok(false),
@@ -263,6 +266,9 @@ fn collect(
             return Ok(Some((actions, beliefs)));
         }
         while let Some(c) = inputs.commands.receive()? {
+            if !bus.obeys(&c) {
+                continue;
+            }
             match c.command {
                 Command::STOP => return Ok(None),
                 Command::GONE_0 | Command::GONE_1 => {

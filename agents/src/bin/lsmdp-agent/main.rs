@@ -263,7 +263,7 @@ fn follow(
     let mut joined = false;
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = commands.receive()? {
-            if c.command == Command::STOP {
+            if bus.obeys(&c) && c.command == Command::STOP {
                 return Ok(());
             }
         }
