@@ -272,3 +272,81 @@ fn decode(request: &SolveRequest, m: &SolveResultMsg) -> Result<SolveResult, Sol
         cached: m.cached != 0,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request(warm_start: Option<TableId>) -> SolveRequest {
+        SolveRequest {
+            robot: 0,
+            reward: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            move_cost: 0.1,
+            opponent: Opponent::Uniform,
+            warm_start,
+            tol: 1e-4,
+            max_sweeps: 200,
+            query_states: vec![7],
+        }
+    }
+
+    fn answer(r: &SolveRequest) -> SolveResultMsg {
+        let mut q = [[0.0; 5]; MAX_QUERY];
+        let mut policy = [[0.0; 5]; MAX_QUERY];
+        q[0] = [1.0, 2.0, 3.0, 4.0, 5.0];
+        policy[0] = [0.2; 5];
+        SolveResultMsg {
+            schema: SCHEMA_VERSION,
+            status: SolveResultMsg::OK,
+            table: r.table_id().0,
+            sweeps: 3,
+            residual: 1e-5,
+            cached: 0,
+            query_len: 1,
+            q,
+            policy,
+            retry_after_ms: 0,
+            reserved: 0,
+        }
+    }
+
+    fn corrupt(result: Result<Vec<SolveResult>, Bad>) -> bool {
+        matches!(result, Err(Bad::Corrupt(_)))
+    }
+
+    #[test]
+    fn answers_that_are_not_what_was_asked_are_corrupt() {
+        let r = request(None);
+        assert!(check(std::slice::from_ref(&r), &[answer(&r)]).is_ok());
+        // Too few answers, another table, a NaN, a policy that is not a distribution.
+        assert!(corrupt(check(std::slice::from_ref(&r), &[])));
+        let mut other = answer(&r);
+        other.table ^= 1;
+        assert!(corrupt(check(std::slice::from_ref(&r), &[other])));
+        let mut nan = answer(&r);
+        nan.q[0][2] = f32::NAN;
+        assert!(corrupt(check(std::slice::from_ref(&r), &[nan])));
+        let mut unnormalised = answer(&r);
+        unnormalised.policy[0] = [0.5; 5];
+        assert!(corrupt(check(std::slice::from_ref(&r), &[unnormalised])));
+        let mut count = answer(&r);
+        count.query_len = 2;
+        assert!(corrupt(check(std::slice::from_ref(&r), &[count])));
+    }
+
+    #[test]
+    fn a_cold_answer_to_a_warm_request_is_a_lost_table_and_refusals_are_final() {
+        let warm = request(Some(TableId(42)));
+        let cold = answer(&warm.cold());
+        assert!(matches!(
+            check(std::slice::from_ref(&warm), &[cold]),
+            Err(Bad::Refused(SolveError::UnknownTable(42)))
+        ));
+        let mut refused = answer(&warm);
+        refused.status = SolveResultMsg::OUT_OF_MEMORY;
+        assert!(matches!(
+            check(std::slice::from_ref(&warm), &[refused]),
+            Err(Bad::Refused(SolveError::OutOfMemory(_)))
+        ));
+    }
+}

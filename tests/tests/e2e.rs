@@ -202,8 +202,16 @@ fn invalid_messages_are_rejected_and_never_applied() {
         (SolveResultMsg::UNKNOWN_TABLE, 0xdead_beef)
     );
 
-    // A valid request; then its table, read from the solver's shared memory.
+    // An unbounded request (tol 0, 2^32 - 1 sweeps) is refused at once, not solved for months.
     request.mixture_len = 0;
+    let unbounded = solve(SolveRequestMsg {
+        tol: 0.0,
+        max_sweeps: u32::MAX,
+        ..request
+    });
+    assert_eq!(unbounded.status, SolveResultMsg::INVALID);
+
+    // A valid request; then its table, read from the solver's shared memory.
     let solved = solve(request);
     assert_eq!(solved.status, SolveResultMsg::OK);
     let tables = watcher.bus.table_client().unwrap();
