@@ -188,6 +188,18 @@ pub fn start_run(name: &str, args: &[&str]) -> StartedRun {
     }
 }
 
+/// Asserts that the run in `out` recorded what `lsmdp play PLAY_ARGS`
+/// records (cache hit counts aside); `what` says which run, for the failure.
+pub fn assert_same_as_play(dir: &Path, out: &Path, play_args: &[&str], what: &str) {
+    let record = std::fs::read_to_string(out.join("record.jsonl")).expect("the run's record");
+    let play = play_record(dir, "play.jsonl", play_args);
+    assert_eq!(
+        comparable(&record),
+        comparable(&play),
+        "{what}: the record differs from play's"
+    );
+}
+
 /// A record's lines with the solver-cache hit counts taken out
 /// ([`world::record::comparable`]): what two runs of one episode share.
 pub fn comparable(record: &str) -> Vec<serde_json::Value> {

@@ -249,13 +249,8 @@ fn invalid_messages_are_rejected_and_never_applied() {
         "{solver_log}"
     );
     // Nothing rogue was applied: the run is the undisturbed episode.
-    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
-    let play = play_record(
-        &dir,
-        "play.jsonl",
-        &["--layout", TINY, "--levels", "1,0", "--ticks", "30"],
-    );
-    assert_eq!(comparable(&record), comparable(&play));
+    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "30"];
+    assert_same_as_play(&dir, &out, &play, "after rogue messages");
 }
 
 #[test]

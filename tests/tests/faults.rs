@@ -74,14 +74,8 @@ fn finish(mut child: Child) -> Output {
     }
 }
 
-/// The undisturbed episode's record, from `lsmdp play`.
-fn undisturbed(dir: &std::path::Path) -> String {
-    play_record(
-        dir,
-        "play.jsonl",
-        &["--layout", TINY, "--levels", "1,0", "--ticks", TICKS],
-    )
-}
+/// The undisturbed episode, as `lsmdp play` runs it.
+const UNDISTURBED: [&str; 6] = ["--layout", TINY, "--levels", "1,0", "--ticks", TICKS];
 
 /// Runs the tiny episode, and once the world reaches a random tick waits a
 /// random few milliseconds and does `fault` to the process of `role`
@@ -106,12 +100,7 @@ fn disturbed_run(name: &str, role: Role, robot: u32, moments: &mut Moments, faul
         "{name} at tick {tick}: {printed}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
-    assert_eq!(
-        comparable(&record),
-        comparable(&undisturbed(&dir)),
-        "{name} at tick {tick}: the record differs from play's\n{printed}"
-    );
+    assert_same_as_play(&dir, &out, &UNDISTURBED, &format!("{name} at tick {tick}\n{printed}"));
     printed
 }
 
@@ -237,8 +226,7 @@ fn a_run_whose_shell_exits_keeps_running() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
-    assert_eq!(comparable(&record), comparable(&undisturbed(&dir)));
+    assert_same_as_play(&dir, &out, &UNDISTURBED, "orphaned");
 }
 
 #[test]
@@ -304,13 +292,8 @@ fn a_robot_killed_after_the_bus_history_rejoins_from_the_record() {
     assert!(printed.contains("restarting red (1 of 3)"), "{printed}");
     let log = std::fs::read_to_string(out.join("red.log")).unwrap();
     assert!(log.contains("ticks before it from"), "{log}");
-    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
-    let play = play_record(
-        &dir,
-        "play.jsonl",
-        &["--layout", TINY, "--levels", "1,0", "--ticks", "1200"],
-    );
-    assert_eq!(comparable(&record), comparable(&play));
+    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "1200"];
+    assert_same_as_play(&dir, &out, &play, "red rejoined after tick 1100");
 }
 
 #[test]
@@ -332,8 +315,7 @@ fn a_stop_from_anyone_but_the_launcher_is_ignored() {
     }
     let o = finish(child);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
-    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
-    assert_eq!(comparable(&record), comparable(&undisturbed(&dir)));
+    assert_same_as_play(&dir, &out, &UNDISTURBED, "after rogue stops");
     let log = std::fs::read_to_string(out.join("world.log")).unwrap();
     assert!(log.contains("not from this run's launcher"), "{log}");
 }
