@@ -267,18 +267,20 @@ impl Bus {
     /// Whether a live process of this run joined its bus as `name` (the
     /// solver joins as `solver`, the world as `world`).
     pub fn has_live_node(&self, name: &str) -> bool {
+        self.live_nodes().iter().any(|n| n == name)
+    }
+
+    /// The names of the live processes on this run's bus, this one included.
+    pub fn live_nodes(&self) -> Vec<String> {
         use iceoryx2::node::NodeView;
-        let mut found = false;
+        let mut names = Vec::new();
         let _ = Node::<Ipc>::list(self.node.config(), |state| {
-            if let NodeState::Alive(view) = &state
-                && view.details().as_ref().is_some_and(|d| d.name().as_str() == name)
-            {
-                found = true;
-                return CallbackProgression::Stop;
+            if let NodeState::Alive(view) = &state {
+                names.push(view.details().as_ref().map_or(String::new(), |d| d.name().to_string()));
             }
             CallbackProgression::Continue
         });
-        found
+        names
     }
 
     /// Frees what processes that died left on this run's bus.

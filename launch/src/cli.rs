@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Subcommand;
 use world::Layout;
 
-use crate::{bench_cmd, loadtest_cmd, play_cmd, run_cmd, scenarios_cmd, soak_cmd, solve_cmd, world_cmd};
+use crate::{bench_cmd, clean_cmd, loadtest_cmd, play_cmd, run_cmd, scenarios_cmd, soak_cmd, solve_cmd, world_cmd};
 
 /// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
 #[derive(clap::Parser)]
@@ -39,6 +39,8 @@ enum Command {
     Launch(run_cmd::LaunchArgs),
     /// Load-test the shared solver with client processes that plan like robots.
     Loadtest(loadtest_cmd::LoadtestArgs),
+    /// Remove the shared memory of runs that were killed (SIGKILL) and left it behind.
+    Clean(clean_cmd::CleanArgs),
     /// Episodes with one process killed at a random moment each, checked against the undisturbed record.
     Soak(soak_cmd::SoakArgs),
 }
@@ -85,6 +87,7 @@ pub fn main() -> ExitCode {
         Command::Launch(args) => run_cmd::launch(args),
         Command::Loadtest(args) => loadtest_cmd::run(args),
         Command::Soak(args) => soak_cmd::run(args),
+        Command::Clean(args) => clean_cmd::run(args),
     };
     match result {
         Ok(code) => code,

@@ -4,6 +4,7 @@
 //! It may use every crate of the workspace.
 
 mod bench_cmd;
+mod clean_cmd;
 pub mod cli;
 pub mod launch_file;
 pub mod loadtest;

@@ -319,3 +319,41 @@ fn a_stop_from_anyone_but_the_launcher_is_ignored() {
     let log = std::fs::read_to_string(out.join("world.log")).unwrap();
     assert!(log.contains("not from this run's launcher"), "{log}");
 }
+
+#[test]
+fn what_a_killed_launcher_leaves_is_removed_by_clean_and_its_processes_end() {
+    let StartedRun {
+        prefix,
+        mut watcher,
+        mut child,
+        ..
+    } = start_run("kl", &["--levels", "1,0", "--ticks", "400"]);
+    let pids: Vec<u32> = [(Role::Solver, 0), (Role::World, 0), (Role::Agent, 0), (Role::Agent, 1)]
+        .iter()
+        .map(|&(role, robot)| watcher.pid_of(role, robot, LONG))
+        .collect();
+    watcher.until_tick(5, LONG);
+    kill(child.id(), "-9");
+    let _ = child.wait();
+    drop(watcher);
+    let run_files = || {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&format!("{prefix}.")))
+            .count()
+    };
+    // Its processes follow it (they watch their launcher) ...
+    let started = Instant::now();
+    while pids
+        .iter()
+        .any(|p| std::path::Path::new(&format!("/proc/{p}")).exists())
+    {
+        assert!(started.elapsed() < LONG, "a process outlived its launcher");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // ... and `lsmdp clean` removes what is left of the run.
+    let o = lsmdp(&["clean", &prefix]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(run_files(), 0, "{}", String::from_utf8_lossy(&o.stdout));
+}

@@ -131,8 +131,9 @@ fn the_solver_carries_on_when_a_client_is_killed_mid_request() {
             "{c} (killed at {killed_at})"
         );
     }
-    // Its batch was being solved when it died: the answer had nowhere to go.
-    assert!(s["solver"]["abandoned"].as_u64().unwrap() >= 1, "{}", s["solver"]);
+    // Only the dead client's answers can have had nowhere to go: the batch it
+    // had in flight, if the kill caught one (at most two may be in flight).
+    assert!(s["solver"]["abandoned"].as_u64().unwrap() <= 2, "{}", s["solver"]);
 }
 
 #[test]
