@@ -10,7 +10,7 @@ use std::process::{Child, Command as Process, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
 use agents::args::PlannerArgs;
-use anyhow::{Context, bail};
+use anyhow::Context;
 use bus_schemas::{Bus, Command, Role, SolverStatsMsg, Sub, send};
 use serde::Deserialize;
 use solver::BackendChoice;
@@ -202,12 +202,7 @@ fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<
             Command::new(Command::STOP, solver.token),
             "lsmdp/control/command",
         );
-        let stopped = Instant::now();
-        while solver.child.try_wait()?.is_none() && stopped.elapsed() < Duration::from_secs(5) {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let _ = solver.child.kill();
-        let _ = solver.child.wait();
+        crate::supervisor::reap(&mut solver.child, Instant::now() + crate::supervisor::STOP_GRACE);
         drop((stats, hello, bus));
         Bus::remove_leftovers(&prefix);
     }
@@ -253,28 +248,14 @@ fn start_solver(
         .stderr(output)
         .spawn()
         .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-solver").display()))?;
-    let started = Instant::now();
-    loop {
-        while let Some(h) = hello.receive()? {
-            if h.role == Role::Solver as u32 {
-                if let Some(refusal) = bus_schemas::check_schema("the solver", h.schema) {
-                    let _ = child.kill();
-                    bail!("{refusal}");
-                }
-                return Ok(OwnSolver { child, log, token });
-            }
-        }
-        if let Some(status) = child.try_wait()? {
-            bail!(
-                "the solver exited ({status}) before it was ready; see {}",
-                log.display()
-            );
-        }
-        if started.elapsed() > Duration::from_secs(300) || !bus.wait(Duration::from_millis(5)) {
-            let _ = child.kill();
-            bail!("the solver did not get ready; see {}", log.display());
-        }
-    }
+    let starting = crate::supervisor::Starting {
+        name: "the solver",
+        role: Role::Solver,
+        robot: 0,
+        log: &log,
+    };
+    crate::supervisor::await_hello(bus, hello, &mut child, &starting)?;
+    Ok(OwnSolver { child, log, token })
 }
 
 /// Starts the clients, shows progress until all have ended, and sums up.

@@ -63,21 +63,20 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
             robot.observe(actions, [false; 2]);
         }
         let beliefs = robots.each_ref().map(|r| r.marginals());
-        let tick = Tick {
-            tick: episode.tick() - 1,
-            state: layout.state_flat(&done.before),
-            actions: actions.map(|a| a as u8),
-            defaulted: [false, false],
-            next_state: layout.state_flat(&done.outcome.state),
-            clash: done.clash,
-            beliefs: beliefs
+        let tick = Tick::played(
+            episode.tick() - 1,
+            layout,
+            actions,
+            [false; 2],
+            &done,
+            beliefs
                 .clone()
                 .map(|b| b.map(|m| Belief::from_marginals(m.goals, m.interactions, m.held))),
-            solves: [0, 1].map(|r| Solves {
+            [0, 1].map(|r| Solves {
                 asked: plans[r].solves,
                 cached: plans[r].cached,
             }),
-        };
+        );
         record
             .tick(&tick)
             .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", args.out.display()))?;

@@ -23,7 +23,7 @@ use crate::launch_file::{Kind, LaunchFile, ProcessSpec, Restart};
 const READY_TIMEOUT: Duration = Duration::from_secs(60);
 
 /// How long processes get to exit after the stop command.
-const STOP_GRACE: Duration = Duration::from_secs(5);
+pub(crate) const STOP_GRACE: Duration = Duration::from_secs(5);
 
 /// One supervised process.
 struct Managed {
@@ -401,38 +401,66 @@ fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Re
         Kind::World => Role::World,
         Kind::Social | Kind::Scripted | Kind::Human => Role::Agent,
     };
-    let robot = u32::from(m.spec.robot.unwrap_or(0));
+    let child = m
+        .child
+        .as_mut()
+        .ok_or_else(|| anyhow!("{} was not started", m.spec.name))?;
+    let starting = Starting {
+        name: &m.spec.name,
+        role,
+        robot: u32::from(m.spec.robot.unwrap_or(0)),
+        log: &log_path(out, &m.spec),
+    };
+    await_hello(bus, &ears.hello, child, &starting)
+}
+
+/// A process a launcher has started and waits for.
+pub(crate) struct Starting<'a> {
+    /// What errors call it.
+    pub name: &'a str,
+    pub role: Role,
+    /// For a robot: which.
+    pub robot: u32,
+    /// Its log, whose last line says why it stopped.
+    pub log: &'a Path,
+}
+
+/// Waits for the hello of `child`, started as `starting`, refusing one from
+/// another schema, one that exits first, and one that takes longer than
+/// [`READY_TIMEOUT`]: how every launcher waits for what it starts.
+pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &Starting) -> anyhow::Result<()> {
+    let Starting { name, role, robot, log } = *starting;
     let started = Instant::now();
     while started.elapsed() < READY_TIMEOUT {
-        while let Some(h) = ears.hello.receive()? {
+        while let Some(h) = hello.receive()? {
             if h.magic != HELLO_MAGIC
                 || Role::from_u32(h.role) != Some(role)
                 || (role == Role::Agent && h.robot != robot)
             {
                 continue;
             }
-            if let Some(refusal) = check_schema(&format!("{} (pid {})", m.spec.name, h.pid), h.schema) {
+            if let Some(refusal) = check_schema(&format!("{name} (pid {})", h.pid), h.schema) {
+                let _ = child.kill();
                 bail!("{refusal}; refusing to run it");
             }
             return Ok(());
         }
-        if let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() {
+        if let Some(status) = child.try_wait()? {
+            let last = std::fs::read_to_string(log).unwrap_or_default();
+            let last = last.lines().last().unwrap_or("");
             bail!(
-                "{} {} before it was ready: {}",
-                m.spec.name,
+                "{name} {} before it was ready: {last}; see {}",
                 describe(status),
-                last_log_line(out, &m.spec)
+                log.display()
             );
         }
         if !bus.wait(Duration::from_millis(5)) {
-            bail!("interrupted while starting {}", m.spec.name);
+            let _ = child.kill();
+            bail!("interrupted while starting {name}");
         }
     }
-    bail!(
-        "{} did not say it was ready within {} s",
-        m.spec.name,
-        READY_TIMEOUT.as_secs()
-    )
+    let _ = child.kill();
+    bail!("{name} did not say it was ready within {} s", READY_TIMEOUT.as_secs())
 }
 
 /// "(pid N) exited with status 3" / "(pid N) was killed by signal 9".
@@ -446,22 +474,26 @@ pub(crate) fn describe(status: ExitStatus) -> String {
 
 /// After the stop command: waits a moment, then kills whatever is left.
 fn stop_all(managed: &mut [Managed]) {
-    let started = Instant::now();
+    let deadline = Instant::now() + STOP_GRACE;
     for m in managed.iter_mut() {
         if let Some(child) = m.child.as_mut() {
-            while started.elapsed() < STOP_GRACE {
-                if matches!(child.try_wait(), Ok(Some(_))) {
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            if !matches!(child.try_wait(), Ok(Some(_))) {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
+            reap(child, deadline);
         }
         m.child = None;
     }
+}
+
+/// Waits for `child`, told to stop, to exit until `deadline`, then kills
+/// it: how every process a launcher started is ended.
+pub(crate) fn reap(child: &mut Child, deadline: Instant) {
+    while Instant::now() < deadline {
+        if matches!(child.try_wait(), Ok(Some(_))) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
 }
 
 /// Distinguishes runs started by one process (tests start many).

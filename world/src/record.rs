@@ -84,6 +84,32 @@ pub struct Tick {
     pub solves: [Solves; 2],
 }
 
+impl Tick {
+    /// The line of `tick`, played on `layout` with `actions` (those
+    /// `defaulted` imposed by the world) as `outcome`, with each robot's
+    /// belief and solves after it: the one way `play` and the world write it.
+    pub fn played(
+        tick: u32,
+        layout: &crate::Layout,
+        actions: [crate::Action; 2],
+        defaulted: [bool; 2],
+        outcome: &crate::TickOutcome,
+        beliefs: [Option<Belief>; 2],
+        solves: [Solves; 2],
+    ) -> Tick {
+        Tick {
+            tick,
+            state: layout.state_flat(&outcome.before),
+            actions: actions.map(|a| a as u8),
+            defaulted,
+            next_state: layout.state_flat(&outcome.outcome.state),
+            clash: outcome.clash,
+            beliefs,
+            solves,
+        }
+    }
+}
+
 /// A belief's marginals, by name.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Belief {

@@ -153,21 +153,14 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             return Ok(false);
         };
         if let Some(p) = played.take() {
-            let line = Tick {
-                tick: p.tick,
-                state: layout.state_flat(&p.outcome.before),
-                actions: p.actions.map(|a| a as u8),
-                defaulted: p.defaulted,
-                next_state: layout.state_flat(&p.outcome.outcome.state),
-                clash: p.outcome.clash,
-                beliefs: beliefs.map(|t| t.and_then(belief)),
-                solves: beliefs.map(|t| {
-                    t.map_or(Solves::default(), |t| Solves {
-                        asked: t.solves_asked as usize,
-                        cached: t.solves_cached as usize,
-                    })
-                }),
-            };
+            let solves = beliefs.map(|t| {
+                t.map_or(Solves::default(), |t| Solves {
+                    asked: t.solves_asked as usize,
+                    cached: t.solves_cached as usize,
+                })
+            });
+            let beliefs = beliefs.map(|t| t.and_then(belief));
+            let line = Tick::played(p.tick, &layout, p.actions, p.defaulted, &p.outcome, beliefs, solves);
             record
                 .tick(&line)
                 .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
