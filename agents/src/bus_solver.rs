@@ -96,6 +96,7 @@ impl SolveService for BusSolver<'_> {
         for chunk in requests.chunks(MAX_BATCH) {
             let batch = chunk.iter().map(encode).collect::<Result<Vec<_>, _>>()?;
             let mut bad_answers = 0;
+            let unserved = Instant::now();
             let answers = loop {
                 let answer = self.exchange(&batch).inspect_err(|_| {
                     self.counts.sent += 1;
@@ -122,6 +123,14 @@ impl SolveService for BusSolver<'_> {
                             Duration::from_millis(20)
                         }
                     },
+                    Answer::NotDelivered if unserved.elapsed() > self.timeout => {
+                        // No solver on the bus for as long as an answer may take: none is coming.
+                        return Err(SolveError::Unavailable(format!(
+                            "no solver has served bus {} for {} s",
+                            self.bus.prefix(),
+                            self.timeout.as_secs()
+                        )));
+                    }
                     Answer::NotDelivered => {
                         self.bus.cleanup_dead_nodes();
                         Duration::from_millis(20)
