@@ -169,13 +169,17 @@ pub struct StartedRun {
     pub child: Child,
 }
 
-/// Starts `lsmdp run ARGS --prefix P --out DIR` for the test `name` on the tiny world.
+/// Starts `lsmdp run ARGS --prefix P --out DIR` for the test `name`, on the
+/// tiny world unless `ARGS` names a layout.
 pub fn start_run(name: &str, args: &[&str]) -> StartedRun {
     let dir = scratch(name);
     let prefix = prefix(name);
     let watcher = Watcher::join(&prefix);
     let out = dir.join("run");
-    let mut all = vec!["run", "--layout", "scenarios/layouts/tiny.toml", "--prefix", &prefix];
+    let mut all = vec!["run", "--prefix", &prefix];
+    if !args.contains(&"--layout") {
+        all.extend(["--layout", "scenarios/layouts/tiny.toml"]);
+    }
     all.extend(["--out", out.to_str().unwrap()]);
     all.extend_from_slice(args);
     let child = spawn_lsmdp(&all);

@@ -81,13 +81,25 @@ const UNDISTURBED: [&str; 6] = ["--layout", TINY, "--levels", "1,0", "--ticks", 
 /// random few milliseconds and does `fault` to the process of `role`
 /// (robot `robot`); then checks the episode completed with play's record.
 fn disturbed_run(name: &str, role: Role, robot: u32, moments: &mut Moments, fault: impl Fn(u32)) -> String {
+    disturbed_run_on(TINY, name, role, robot, moments, fault)
+}
+
+/// [`disturbed_run`] on the layout `world`.
+fn disturbed_run_on(
+    world: &str,
+    name: &str,
+    role: Role,
+    robot: u32,
+    moments: &mut Moments,
+    fault: impl Fn(u32),
+) -> String {
     let StartedRun {
         dir,
         out,
         mut watcher,
         child,
         ..
-    } = start_run(name, &["--levels", "1,0", "--ticks", TICKS]);
+    } = start_run(name, &["--layout", world, "--levels", "1,0", "--ticks", TICKS]);
     let pid = watcher.pid_of(role, robot, LONG);
     let tick = moments.pick(1..30) as u32;
     watcher.until_tick(tick, LONG);
@@ -100,7 +112,8 @@ fn disturbed_run(name: &str, role: Role, robot: u32, moments: &mut Moments, faul
         "{name} at tick {tick}: {printed}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    assert_same_as_play(&dir, &out, &UNDISTURBED, &format!("{name} at tick {tick}\n{printed}"));
+    let play = ["--layout", world, "--levels", "1,0", "--ticks", TICKS];
+    assert_same_as_play(&dir, &out, &play, &format!("{name} at tick {tick}\n{printed}"));
     printed
 }
 
@@ -126,6 +139,24 @@ fn robots_killed_at_random_moments_rejoin_within_the_default_deadline() {
         let name = ["yellow", "red"][robot as usize];
         assert!(printed.contains(&format!("restarting {name} (1 of 3)")), "{printed}");
         assert!(!printed.contains("no answer"), "a tick was defaulted:\n{printed}");
+    }
+}
+
+#[test]
+fn on_the_small_world_too_every_killed_process_is_replaced_and_the_record_kept() {
+    let mut moments = Moments::new();
+    for (k, (role, robot, name)) in [
+        (Role::World, 0, "world"),
+        (Role::Agent, 0, "yellow"),
+        (Role::Solver, 0, "solver"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let printed = disturbed_run_on("small", &format!("m{k}"), role, robot, &mut moments, |pid| {
+            kill(pid, "-9")
+        });
+        assert!(printed.contains(&format!("restarting {name} (1 of 3)")), "{printed}");
     }
 }
 
