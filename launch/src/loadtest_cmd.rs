@@ -176,6 +176,13 @@ fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<
     let hello = bus.hello_subscriber()?;
     let mut own = match &args.attach {
         Some(_) if !bus.has_live_node("solver") => {
+            // Nothing else is on this bus: what joining it made is ours to remove.
+            let alone = bus.live_nodes().len() <= 1;
+            drop((stats, hello, bus));
+            if alone {
+                Bus::remove_leftovers(&prefix);
+            }
+            let _ = std::fs::remove_dir_all(&work);
             return Err(Failed(format!(
                 "no solver is serving on bus prefix {prefix} (an `lsmdp run --prefix {prefix}` starts one)"
             ))

@@ -193,4 +193,10 @@ fn attaching_to_a_prefix_without_a_solver_says_so() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("no solver is serving on bus prefix nosolverhere"), "{err}");
+    let left = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("nosolverhere."))
+        .count();
+    assert_eq!(left, 0, "looking for a solver left shared memory behind");
 }
