@@ -256,7 +256,8 @@ fn decode(request: &SolveRequest, m: &SolveResultMsg) -> Result<SolveResult, Sol
             request.query_states.len()
         )));
     }
-    if !request.answer_tables().contains(&TableId(m.table)) {
+    // (A cold answer to a warm request was told apart in `check`.)
+    if m.table != request.table_id().0 {
         return Err(SolveError::Invalid(format!(
             "the solver answered with table {:016x} for a request of table {:016x}",
             m.table,

@@ -69,6 +69,13 @@ pub struct ProcessSpec {
     pub args: Vec<String>,
 }
 
+impl ProcessSpec {
+    /// The robot this process plays, if it is a robot.
+    pub fn robot_played(&self) -> Option<usize> {
+        self.robot.filter(|_| self.kind.agent().is_some()).map(usize::from)
+    }
+}
+
 fn default_max_restarts() -> u32 {
     3
 }

@@ -341,11 +341,9 @@ fn drive(
             let Some(status) = child.try_wait()? else { continue };
             let report = if status.success() {
                 std::fs::read_to_string(work.join(format!("client-{k}.json")))
+                    .map_err(|e| e.to_string())
+                    .and_then(|out| serde_json::from_str::<ClientReport>(out.trim()).map_err(|e| e.to_string()))
                     .map_err(|e| format!("an unreadable report: {e}"))
-                    .and_then(|out| {
-                        serde_json::from_str::<ClientReport>(out.trim())
-                            .map_err(|e| format!("an unreadable report: {e}"))
-                    })
             } else {
                 Err(format!(
                     "{}; see {}",

@@ -99,13 +99,13 @@ pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(1, |d| d.as_nanos() as u64)
     });
-    let mut moments = Moments(kill_seed | 1);
+    let mut moments = world::Draws::new(kill_seed);
     let mut runs = Vec::new();
     for k in 0..args.episodes {
-        let victim = VICTIMS[moments.pick(4) as usize];
+        let victim = VICTIMS[moments.below(4) as usize];
         // In the first half, so the kill lands mid-episode.
-        let tick = 1 + moments.pick(u64::from(episode.ticks / 2)) as u32;
-        let delay = Duration::from_millis(moments.pick(5));
+        let tick = 1 + moments.below(u64::from(episode.ticks / 2)) as u32;
+        let delay = Duration::from_millis(moments.below(5));
         let report = one_episode(&exe, &args, k, victim, tick, delay, &reference)?;
         emit(&format!(
             "episode {:>3}: killed {:<6} at tick {:>3}: {}{}\n",
@@ -255,17 +255,4 @@ fn one_episode(
         }
     }
     Ok(report)
-}
-
-/// The kill moments: xorshift64* from the seed, so a soak can be replayed.
-struct Moments(u64);
-
-impl Moments {
-    /// A number in `0..n`.
-    fn pick(&mut self, n: u64) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % n.max(1)
-    }
 }

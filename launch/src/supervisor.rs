@@ -172,20 +172,21 @@ fn supervise(
                     progress.flush(console)?;
                     return Ok(Ending::Completed);
                 }
-                if let Some(robot) = m.spec.robot.filter(|_| m.spec.kind.agent().is_some()) {
+                if let Some(robot) = m.spec.robot_played() {
                     // A robot that left before the end (asked to): the world stops waiting for it.
-                    commands.send(BusCommand::gone(usize::from(robot)))?;
+                    commands.send(BusCommand::gone(robot))?;
                 }
                 continue;
             }
             console.say(&format!("lsmdp run: {} {}\n", m.spec.name, describe(status)))?;
             bus.cleanup_dead_nodes();
             if status.code() == Some(i32::from(bus_schemas::process::CANNOT_GO_ON)) {
+                let log = log_path(out, &m.spec);
                 bail!(
                     "{} cannot go on: {}; see {}",
                     m.spec.name,
-                    last_log_line(out, &m.spec),
-                    log_path(out, &m.spec).display()
+                    last_log_line(&log),
+                    log.display()
                 );
             }
             if m.spec.restart == Restart::OnFailure && m.restarts < m.spec.max_restarts {
@@ -199,12 +200,12 @@ fn supervise(
                     m.args.push("--resume".into());
                 }
                 spawn(m, bin_dir, out, commands.token)?;
-            } else if let Some(robot) = m.spec.robot.filter(|_| m.spec.kind.agent().is_some()) {
+            } else if let Some(robot) = m.spec.robot_played() {
                 console.say(&format!(
                     "lsmdp run: {} stays for the rest of the episode\n",
                     m.spec.name
                 ))?;
-                commands.send(BusCommand::gone(usize::from(robot)))?;
+                commands.send(BusCommand::gone(robot))?;
             } else {
                 bail!(
                     "{} {}; see {}",
@@ -225,7 +226,7 @@ struct Orders {
 }
 
 impl Orders {
-    /// Sends `command` (a robot gone for good: the world stops waiting for it).
+    /// Sends `command` to every process of the run.
     fn send(&self, command: u32) -> anyhow::Result<()> {
         let message = BusCommand::new(command, self.token);
         Ok(send(&self.publisher, message, "lsmdp/control/command")?)
@@ -355,8 +356,8 @@ fn log_path(out: &Path, spec: &ProcessSpec) -> PathBuf {
 }
 
 /// The last line a process wrote to its log: usually why it stopped.
-fn last_log_line(out: &Path, spec: &ProcessSpec) -> String {
-    let text = std::fs::read_to_string(log_path(out, spec)).unwrap_or_default();
+fn last_log_line(log: &Path) -> String {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
     text.lines().last().unwrap_or("").to_string()
 }
 
@@ -446,11 +447,10 @@ pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, star
             return Ok(());
         }
         if let Some(status) = child.try_wait()? {
-            let last = std::fs::read_to_string(log).unwrap_or_default();
-            let last = last.lines().last().unwrap_or("");
             bail!(
-                "{name} {} before it was ready: {last}; see {}",
+                "{name} {} before it was ready: {}; see {}",
                 describe(status),
+                last_log_line(log),
                 log.display()
             );
         }

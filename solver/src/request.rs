@@ -59,25 +59,6 @@ impl SolveRequest {
     /// The content hash of everything that determines the table (all but the
     /// query states): equal requests made the same table.
     pub fn table_id(&self) -> TableId {
-        self.hash()
-    }
-
-    /// The request without its warm start: what a solver that no longer holds
-    /// the warm start solves (and names its answer after).
-    pub fn cold(&self) -> SolveRequest {
-        SolveRequest {
-            warm_start: None,
-            ..self.clone()
-        }
-    }
-
-    /// The tables a solver may answer this request with: its own, or, when
-    /// the warm start was gone, its cold twin's.
-    pub fn answer_tables(&self) -> [TableId; 2] {
-        [self.table_id(), self.cold().table_id()]
-    }
-
-    fn hash(&self) -> TableId {
         let mut h = Fnv1a::default();
         h.write_u8(self.robot);
         self.reward.iter().for_each(|c| h.write_u32(c.to_bits()));
@@ -103,6 +84,15 @@ impl SolveRequest {
         h.write_u32(self.tol.to_bits());
         h.write_u32(self.max_sweeps);
         TableId(h.finish())
+    }
+
+    /// The request without its warm start: what a solver that no longer holds
+    /// the warm start solves (and names its answer after).
+    pub fn cold(&self) -> SolveRequest {
+        SolveRequest {
+            warm_start: None,
+            ..self.clone()
+        }
     }
 }
 

@@ -13,9 +13,9 @@ const TINY: &str = "scenarios/layouts/tiny.toml";
 const LONG: Duration = Duration::from_secs(300);
 const TICKS: &str = "40";
 
-/// A small generator for the moments, seeded from the clock and printed, so
-/// a failure can be replayed with `LSMDP_FAULT_SEED`.
-struct Moments(u64);
+/// The fault moments, seeded from the clock and printed, so a failure can be
+/// replayed with `LSMDP_FAULT_SEED`.
+struct Moments(world::Draws);
 
 impl Moments {
     fn new() -> Moments {
@@ -29,16 +29,12 @@ impl Moments {
                     .as_nanos() as u64
             });
         eprintln!("fault moments from LSMDP_FAULT_SEED={seed}");
-        Moments(seed | 1)
+        Moments(world::Draws::new(seed))
     }
 
     /// A number in `range`.
     fn pick(&mut self, range: std::ops::Range<u64>) -> u64 {
-        // xorshift64*
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        range.start + self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % (range.end - range.start)
+        range.start + self.0.below(range.end - range.start)
     }
 }
 

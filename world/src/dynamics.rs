@@ -184,6 +184,27 @@ impl ClashDraw {
     }
 }
 
+/// A sequence of seeded draws (which process to kill, when): the same seed
+/// gives the same sequence, so a run that drew them can be replayed.
+#[derive(Clone, Debug)]
+pub struct Draws {
+    seed: u64,
+    drawn: u64,
+}
+
+impl Draws {
+    /// The draws from `seed`.
+    pub fn new(seed: u64) -> Draws {
+        Draws { seed, drawn: 0 }
+    }
+
+    /// The next draw, in `0..n` (0 when `n` is 0).
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.drawn += 1;
+        splitmix64(self.seed ^ splitmix64(self.drawn)) % n.max(1)
+    }
+}
+
 /// SplitMix64's finaliser: a fixed, well-mixed hash of a 64-bit word, for
 /// seeded draws that depend on a counter alone.
 pub fn splitmix64(x: u64) -> u64 {

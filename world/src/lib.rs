@@ -20,7 +20,7 @@ pub mod state;
 
 pub use cell::{Action, Cell};
 pub use distance::DistanceTables;
-pub use dynamics::{ClashDraw, Outcome, Outcomes, step, successor_indices};
+pub use dynamics::{ClashDraw, Draws, Outcome, Outcomes, step, successor_indices};
 pub use entity::{Landmark, Object};
 pub use episode::{Episode, EpisodeArgs, ResolvedEpisode, TickOutcome};
 pub use goal::Goal;

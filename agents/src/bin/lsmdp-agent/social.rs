@@ -76,7 +76,8 @@ impl<'a> Social<'a> {
     fn rebuild(&mut self, current: &WorldState) -> Result<(), Box<dyn Error>> {
         self.robot = SocialRobot::new(self.robot.me(), self.spec.clone(), self.config);
         let mut after = None;
-        for msg in self.history.clone() {
+        for k in 0..self.history.len() {
+            let msg = self.history[k];
             self.observe(&msg, after);
             self.plan_at(&msg)?;
             after = Some(msg.tick);
