@@ -1,6 +1,8 @@
 //! The seam between the math and the hardware: a backend solves batches of
 //! independent value-iteration problems and keeps their tables by id.
 
+use std::time::Instant;
+
 use thiserror::Error;
 
 use crate::bellman::Model;
@@ -127,7 +129,27 @@ pub trait Backend {
 
     /// Solves each `(id, request)` and keeps its table under `id`. The requests
     /// of one batch are independent: none names another's table.
-    fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError>;
+    fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
+        let stats = self.solve_until(jobs, None)?;
+        Ok(stats
+            .into_iter()
+            .map(|s| s.expect("with no deadline every solve finishes"))
+            .collect())
+    }
+
+    /// [`Backend::solve_batch`] with a deadline, so that one long solve
+    /// cannot hold the shared solver from everyone else: a solve still
+    /// running at `until` pauses at the end of its cycle (a plain sweep and
+    /// its evaluations) and answers `None`; the backend keeps it under its
+    /// id, with the memory it holds, and the next call naming that id goes
+    /// on from there, to the same table as a solve never paused. Every call
+    /// runs each solve one cycle at least, so each makes progress.
+    /// [`Backend::remove`] drops a paused solve.
+    fn solve_until(
+        &mut self,
+        jobs: &[(TableId, &SolveRequest)],
+        until: Option<Instant>,
+    ) -> Result<Vec<Option<SolveStats>>, SolveError>;
 
     /// `Q` and the policy at `states` of the table `id`, which `request` made.
     #[allow(clippy::type_complexity)]
@@ -145,7 +167,7 @@ pub trait Backend {
     /// The bytes table `id` occupies, if held.
     fn table_bytes(&self, id: TableId) -> Option<usize>;
 
-    /// Frees table `id`.
+    /// Frees table `id`, or the paused solve of that id.
     fn remove(&mut self, id: TableId);
 
     /// State backups done so far, for benchmarks, in full backups (one state,

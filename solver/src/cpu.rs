@@ -11,6 +11,8 @@
 //! refused with one line naming the sizes.
 
 use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Instant;
 
 use rayon::prelude::*;
 use world::Layout;
@@ -47,6 +49,8 @@ pub struct CpuBackend {
     /// so a sweep can hand each chunk its own part of the dense `U` it writes.
     chunk_starts: Vec<usize>,
     tables: HashMap<TableId, Table>,
+    /// Solves stopped at a round's deadline, to go on when asked again.
+    paused: HashMap<TableId, Job>,
     pool: rayon::ThreadPool,
     memory_limit: Option<u64>,
     /// Joint actions backed up so far (25 per full state backup).
@@ -62,12 +66,14 @@ enum Sweep {
     Evaluation,
 }
 
-/// One solve of a batch while it runs. Per-state arrays are padded like
+/// One solve while it runs, or while it waits to go on (paused between two
+/// cycles of plain sweep and evaluations). Per-state arrays are padded like
 /// [`CpuBackend::states`].
-struct Job<'a> {
-    request: &'a SolveRequest,
-    /// `ψ̄` by action then state (five runs of padded length), or `None` for uniform.
-    psi: Option<&'a [f32]>,
+struct Job {
+    request: SolveRequest,
+    /// `ψ̄` by action then state (five runs of padded length), or `None` for
+    /// uniform; shared by the jobs of one opponent model.
+    psi: Option<Arc<[f32]>>,
     /// `R̂` at every state.
     rewards: Vec<f32>,
     values: Vec<f32>,
@@ -114,6 +120,7 @@ impl CpuBackend {
             codes,
             chunk_starts,
             tables: HashMap::new(),
+            paused: HashMap::new(),
             pool,
             memory_limit: available_memory(),
             joint_actions: 0,
@@ -131,7 +138,7 @@ impl CpuBackend {
         self.pool.current_num_threads()
     }
 
-    /// Bytes held: the layout's data and every table.
+    /// Bytes held: the layout's data, every table and every paused solve.
     pub fn memory_in_use(&self) -> u64 {
         let layout = 4 * (self.model.valid().len() + self.states.len() + self.codes.len());
         let tables: usize = self
@@ -139,7 +146,12 @@ impl CpuBackend {
             .values()
             .map(|t| 4 * (t.values.len() + t.policy.len()))
             .sum();
-        (layout + tables + 8 * self.chunk_starts.len()) as u64
+        let paused: u64 = self
+            .paused
+            .values()
+            .map(|job| self.job_bytes() + job.psi.as_ref().map_or(0, |_| self.mixture_bytes()))
+            .sum();
+        (layout + tables + 8 * self.chunk_starts.len()) as u64 + paused
     }
 
     fn table(&self, id: TableId) -> Result<&Table, SolveError> {
@@ -168,7 +180,10 @@ impl CpuBackend {
         let held = self.memory_in_use();
         let mut mixtures: Vec<&Opponent> = Vec::new();
         let mut bytes = 0;
-        for (k, (_, r)) in jobs.iter().enumerate() {
+        for (k, (id, r)) in jobs.iter().enumerate() {
+            if self.paused.contains_key(id) {
+                continue; // its memory is held already
+            }
             let mut need = self.job_bytes();
             if r.opponent != Opponent::Uniform && !mixtures.contains(&&r.opponent) {
                 need += self.mixture_bytes();
@@ -195,7 +210,7 @@ impl CpuBackend {
     }
 
     /// `ψ̄` at every state by action then state, or `None` for uniform.
-    fn mixture(&self, opponent: &Opponent) -> Option<Vec<f32>> {
+    fn mixture(&self, opponent: &Opponent) -> Option<Arc<[f32]>> {
         let Opponent::Mixture(parts) = opponent else {
             return None;
         };
@@ -213,7 +228,7 @@ impl CpuBackend {
                 let p = mix_at(&tables, pos.min(n - 1));
                 [*a0, *a1, *a2, *a3, *a4] = p;
             });
-        Some(psi)
+        Some(psi.into())
     }
 
     /// `R̂` of `reward` at every state.
@@ -225,7 +240,7 @@ impl CpuBackend {
     }
 
     /// A job's starting buffers.
-    fn job<'a>(&self, request: &'a SolveRequest, psi: Option<&'a [f32]>) -> Job<'a> {
+    fn job(&self, request: &SolveRequest, psi: Option<Arc<[f32]>>) -> Job {
         let padded = self.states.len();
         let rewards = self.rewards(&request.reward);
         let mut values = match request.warm_start {
@@ -245,7 +260,7 @@ impl CpuBackend {
                 }
             });
         Job {
-            request,
+            request: request.clone(),
             psi,
             rewards,
             values,
@@ -258,18 +273,24 @@ impl CpuBackend {
         }
     }
 
-    /// Runs one solve to its end: plain sweeps, evaluations between.
-    fn solve_job(&self, job: &mut Job) {
-        let evaluations = evaluations_between_sweeps(job.request);
+    /// Runs one solve on: plain sweeps, evaluations between, to its end
+    /// (true), or to the first cycle that ends past `until` (false). Every
+    /// call runs one cycle at least, and a paused solve goes on exactly as
+    /// it would have, so its table does not depend on where it paused.
+    fn solve_job(&self, job: &mut Job, until: Option<Instant>) -> bool {
+        let evaluations = evaluations_between_sweeps(&job.request);
         loop {
             job.stats.residual = self.sweep(job, Sweep::Plain);
             job.stats.sweeps += 1;
-            if finished(job.request, &job.stats) {
-                break;
+            if finished(&job.request, &job.stats) {
+                return true;
             }
             for _ in 0..evaluations {
                 self.sweep(job, Sweep::Evaluation);
                 job.stats.evaluations += 1;
+            }
+            if until.is_some_and(|t| Instant::now() >= t) {
+                return false;
             }
         }
     }
@@ -280,8 +301,8 @@ impl CpuBackend {
         let parts = split_dense(&mut job.u_next, &self.chunk_starts);
         let chunk = ChunkSweep {
             backend: self,
-            request: job.request,
-            psi: job.psi,
+            request: &job.request,
+            psi: job.psi.as_deref(),
             rewards: &job.rewards,
             u: &job.u,
             kind,
@@ -315,7 +336,7 @@ impl CpuBackend {
     fn policy_pass(&self, job: &mut Job) -> Vec<f32> {
         let padded = self.states.len();
         let mut policy = vec![0f32; 5 * padded];
-        let (request, psi, u) = (job.request, job.psi, &job.u);
+        let (request, psi, u) = (&job.request, job.psi.as_deref(), &job.u);
         policy.par_chunks_mut(5 * LANES).enumerate().for_each(|(b, out)| {
             let p = b * LANES;
             let s: &Words = self.states[p..p + LANES].try_into().expect("whole lanes");
@@ -332,36 +353,55 @@ impl CpuBackend {
         policy
     }
 
-    /// Solves a group that fits in memory; returns each job's table and stats.
-    fn solve_group(&self, group: &[(TableId, &SolveRequest)]) -> Vec<(Table, SolveStats, u64)> {
+    /// Runs a group that fits in memory, each job new or resumed (`resumed`,
+    /// in the group's order), until `until`; returns how each one ended.
+    fn solve_group(
+        &self,
+        group: &[(TableId, &SolveRequest)],
+        resumed: Vec<Option<Job>>,
+        until: Option<Instant>,
+    ) -> Vec<Outcome> {
         let n = self.model.valid().len();
         self.pool.install(|| {
-            // The group's distinct opponent models, each mixed once.
+            // The distinct opponent models of the new jobs, each mixed once.
             let mut opponents: Vec<&Opponent> = Vec::new();
-            for (_, r) in group {
-                if !opponents.contains(&&r.opponent) {
+            for ((_, r), job) in group.iter().zip(&resumed) {
+                if job.is_none() && !opponents.contains(&&r.opponent) {
                     opponents.push(&r.opponent);
                 }
             }
-            let mixtures: Vec<Option<Vec<f32>>> = opponents.iter().map(|o| self.mixture(o)).collect();
-            let mut jobs: Vec<Job> = group
+            let mixtures: Vec<Option<Arc<[f32]>>> = opponents.iter().map(|o| self.mixture(o)).collect();
+            let jobs: Vec<Job> = group
                 .iter()
-                .map(|(_, r)| {
-                    let k = opponents.iter().position(|o| **o == r.opponent).expect("listed");
-                    self.job(r, mixtures[k].as_deref())
+                .zip(resumed)
+                .map(|((_, r), job)| {
+                    job.unwrap_or_else(|| {
+                        let k = opponents.iter().position(|o| **o == r.opponent).expect("listed");
+                        self.job(r, mixtures[k].clone())
+                    })
                 })
                 .collect();
-            jobs.par_iter_mut()
-                .map(|job| {
-                    self.solve_job(job);
-                    let policy = self.policy_pass(job);
+            jobs.into_par_iter()
+                .map(|mut job| {
+                    if !self.solve_job(&mut job, until) {
+                        return Outcome::Paused(Box::new(job));
+                    }
+                    let policy = self.policy_pass(&mut job);
                     let mut values = std::mem::take(&mut job.values);
                     values.truncate(n);
-                    (Table { values, policy }, job.stats, job.joint_actions)
+                    Outcome::Done(Table { values, policy }, job.stats, job.joint_actions)
                 })
                 .collect()
         })
     }
+}
+
+/// How a job of a group ended.
+enum Outcome {
+    /// Solved: its table, its stats and the joint actions it backed up.
+    Done(Table, SolveStats, u64),
+    /// Stopped at the deadline, to go on later.
+    Paused(Box<Job>),
 }
 
 /// What a sweep of one chunk of states reads.
@@ -631,9 +671,15 @@ impl Backend for CpuBackend {
         format!("cpu ({} threads)", self.threads())
     }
 
-    fn solve_batch(&mut self, batch: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
-        for (_, r) in batch {
-            check_request(r, &self.model, |id| self.tables.contains_key(&id))?;
+    fn solve_until(
+        &mut self,
+        batch: &[(TableId, &SolveRequest)],
+        until: Option<Instant>,
+    ) -> Result<Vec<Option<SolveStats>>, SolveError> {
+        for (id, r) in batch {
+            if !self.paused.contains_key(id) {
+                check_request(r, &self.model, |id| self.tables.contains_key(&id))?;
+            }
         }
         let mut stats = Vec::with_capacity(batch.len());
         let mut start = 0;
@@ -641,17 +687,28 @@ impl Backend for CpuBackend {
             let end = match self.group(&batch[start..]) {
                 Ok(len) => start + len,
                 Err(e) => {
-                    // A batch fails whole: drop the tables it made.
+                    // A batch fails whole: drop the tables and paused solves it made.
                     for (done, _) in &batch[..start] {
-                        self.tables.remove(done);
+                        self.remove(*done);
                     }
                     return Err(e);
                 }
             };
-            for ((id, _), (table, s, joint)) in batch[start..end].iter().zip(self.solve_group(&batch[start..end])) {
-                self.tables.insert(*id, table);
-                self.joint_actions += joint;
-                stats.push(s);
+            let group = &batch[start..end];
+            let resumed = group.iter().map(|(id, _)| self.paused.remove(id)).collect();
+            for ((id, _), outcome) in group.iter().zip(self.solve_group(group, resumed, until)) {
+                match outcome {
+                    Outcome::Done(table, s, joint) => {
+                        self.tables.insert(*id, table);
+                        self.joint_actions += joint;
+                        stats.push(Some(s));
+                    }
+                    Outcome::Paused(mut job) => {
+                        self.joint_actions += std::mem::take(&mut job.joint_actions);
+                        self.paused.insert(*id, *job);
+                        stats.push(None);
+                    }
+                }
             }
             start = end;
         }
@@ -696,6 +753,7 @@ impl Backend for CpuBackend {
 
     fn remove(&mut self, id: TableId) {
         self.tables.remove(&id);
+        self.paused.remove(&id);
     }
 
     fn backups(&self) -> u64 {

@@ -1,5 +1,7 @@
 //! Choosing a backend: `--backend auto|cpu|wgpu` everywhere a solver runs.
 
+use std::time::Instant;
+
 use world::Layout;
 
 use crate::backend::{Backend, SolveError, SolveStats};
@@ -114,8 +116,12 @@ impl Backend for Box<dyn Backend> {
     fn adapter(&self) -> Option<String> {
         (**self).adapter()
     }
-    fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
-        (**self).solve_batch(jobs)
+    fn solve_until(
+        &mut self,
+        jobs: &[(TableId, &SolveRequest)],
+        until: Option<Instant>,
+    ) -> Result<Vec<Option<SolveStats>>, SolveError> {
+        (**self).solve_until(jobs, until)
     }
     fn query(
         &self,

@@ -3,7 +3,8 @@
 use std::time::Duration;
 
 use bus_schemas::{
-    ActionMsg, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, TableRequest, send,
+    ActionMsg, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, TableRequest,
+    send,
 };
 use lsmdp_tests::*;
 
@@ -210,6 +211,33 @@ fn invalid_messages_are_rejected_and_never_applied() {
         ..request
     });
     assert_eq!(unbounded.status, SolveResultMsg::INVALID);
+
+    // A long batch (64 plain solves of up to 10000 sweeps each) holds the
+    // solver for a round at most (--round-budget-ms): a request sent after it
+    // is answered while it still runs, and the rogue leaving drops it.
+    let rogue_client = watcher.bus.solve_client().unwrap();
+    let mut long = vec![request; MAX_BATCH];
+    for (k, m) in long.iter_mut().enumerate() {
+        (m.tol, m.max_sweeps, m.mixture_len) = (0.0, 10_000, 0);
+        m.move_cost += k as f32 * 1e-3;
+    }
+    let rogue = rogue_client
+        .loan_slice_uninit(long.len())
+        .unwrap()
+        .write_from_slice(&long)
+        .send()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100)); // the long batch is being solved
+    assert_eq!(solve(request).status, SolveResultMsg::OK);
+    if let Some(answer) = rogue.receive().unwrap() {
+        let a = answer.payload()[0];
+        panic!(
+            "the long batch was answered first: status {}, {} sweeps",
+            a.status, a.sweeps
+        );
+    }
+    drop(rogue);
+    drop(rogue_client);
 
     // A valid request; then its table, read from the solver's shared memory.
     let solved = solve(request);

@@ -46,6 +46,9 @@ struct Args {
     /// Device memory the wgpu backend may hold, in MiB [default: whatever the adapter can allocate].
     #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     gpu_memory_mib: Option<u64>,
+    /// How long one round of solves may hold the solver, in ms: a solve still running then pauses (after its current sweep) and goes on in a later round, after the other clients' batches.
+    #[arg(long, value_name = "MS", default_value_t = 250, value_parser = clap::value_parser!(u64).range(1..=3_600_000))]
+    round_budget_ms: u64,
 }
 
 fn main() -> ExitCode {
@@ -95,8 +98,9 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         solver.backend().describe(),
         args.cache_mib
     );
-    let mut queue: FairQueue<ClientId, ActiveSolve> = FairQueue::new(args.queue_capacity as usize);
+    let mut queue: FairQueue<ClientId, Waiting> = FairQueue::new(args.queue_capacity as usize);
     let mut counts = Counts::default();
+    let budget = Duration::from_millis(args.round_budget_ms);
     while bus.wait(Duration::from_millis(1)) {
         while let Some(c) = commands.receive()? {
             if bus.obeys(&c) && c.command == Command::STOP {
@@ -122,37 +126,51 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         }
         // Everything that arrived joins the queue, or is told to come back.
         while let Some(active) = server.receive()? {
-            if let Err(active) = queue.push(active.origin(), active) {
+            if let Err(waiting) = queue.push(active.origin(), Waiting::new(active)) {
                 // Come back in about half a round: the queue will have moved.
                 let retry = ((counts.last_batch_ms / 2.0) as u32).clamp(1, 100);
                 let mut busy = empty(SolveResultMsg::BUSY, 0);
                 busy.retry_after_ms = retry;
                 counts.busy += 1;
-                let answers = vec![busy; active.payload().len().max(1)];
-                reply(active, &answers, &mut counts);
+                let answers = vec![busy; waiting.answers.len().max(1)];
+                reply(waiting.active, &answers, &mut counts);
             }
         }
         // Then a round of batches, one client at a time, solved together.
         let mut round = Vec::new();
         let mut requests = 0;
         while requests < MAX_ROUND
-            && let Some(active) = queue.pop()
+            && let Some(waiting) = queue.pop()
         {
-            requests += active.payload().len();
-            round.push(active);
+            if !waiting.active.is_connected() {
+                // Its client left while its solves were paused.
+                solver.abandon(&waiting.unanswered());
+                counts.abandoned += 1;
+                continue;
+            }
+            requests += waiting.unanswered().len().max(1);
+            round.push(waiting);
         }
         if round.is_empty() {
             continue;
         }
         let started = Instant::now();
-        let answers = serve_round(&mut solver, &round);
+        serve_round(&mut solver, &mut round, started + budget);
         // A client that died during the round shows as gone once its node is cleaned up.
         if started.elapsed() > Duration::from_millis(100) {
             bus.cleanup_dead_nodes();
         }
-        for (active, answers) in round.into_iter().zip(answers) {
+        for waiting in round {
+            let Some(answers) = waiting.answered() else {
+                // Paused: behind the other clients' batches, to go on next turn.
+                let origin = waiting.active.origin();
+                if let Err(waiting) = queue.push(origin, waiting) {
+                    solver.abandon(&waiting.unanswered());
+                }
+                continue;
+            };
             counts.errors += answers.iter().filter(|a| a.status != SolveResultMsg::OK).count() as u64;
-            reply(active, &answers, &mut counts);
+            reply(waiting.active, &answers, &mut counts);
             counts.batches += 1;
         }
         counts.last_batch_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -205,39 +223,85 @@ fn reply(active: ActiveSolve, answers: &[SolveResultMsg], counts: &mut Counts) {
     }
 }
 
-/// The answers to a round of batches: solved as one batch (a backend shares
-/// work across it), or batch by batch when that fails, so one client's bad
-/// request is refused to it alone.
-fn serve_round(solver: &mut Solver<Box<dyn Backend>>, round: &[ActiveSolve]) -> Vec<Vec<SolveResultMsg>> {
-    let decoded: Vec<Result<Vec<SolveRequest>, String>> = round.iter().map(|a| decode(a.payload())).collect();
-    let all: Vec<SolveRequest> = decoded.iter().flatten().flatten().cloned().collect();
-    if decoded.iter().all(Result::is_ok)
-        && let Ok(results) = solver.solve_batch(&all)
-    {
-        let mut results = results.iter().map(encode);
-        return decoded
-            .iter()
-            .flatten()
-            .map(|batch| results.by_ref().take(batch.len()).collect())
-            .collect();
+/// A client's batch waiting for its answers: decoded once, answered request
+/// by request as its solves finish (a round's deadline may pause some).
+struct Waiting {
+    active: ActiveSolve,
+    /// The batch as the library's requests, or why it cannot be.
+    requests: Result<Vec<SolveRequest>, String>,
+    answers: Vec<Option<SolveResultMsg>>,
+}
+
+impl Waiting {
+    fn new(active: ActiveSolve) -> Waiting {
+        let requests = decode(active.payload());
+        let answers = vec![None; active.payload().len()];
+        Waiting {
+            active,
+            requests,
+            answers,
+        }
     }
-    round
-        .iter()
-        .zip(decoded)
-        .map(|(active, batch)| match batch {
-            Ok(requests) => match solver.solve_batch(&requests) {
-                Ok(results) => results.iter().map(encode).collect(),
-                Err(e) => {
-                    eprintln!("lsmdp-solver: refused a batch of {}: {e}", requests.len());
-                    vec![refusal(&e); requests.len()]
-                }
-            },
-            Err(e) => {
-                eprintln!("lsmdp-solver: refused a malformed batch: {e}");
-                vec![refusal(&SolveError::Invalid(e)); active.payload().len()]
+
+    /// The requests not answered yet, in order.
+    fn unanswered(&self) -> Vec<SolveRequest> {
+        let Ok(requests) = &self.requests else {
+            return Vec::new();
+        };
+        requests
+            .iter()
+            .zip(&self.answers)
+            .filter(|(_, a)| a.is_none())
+            .map(|(r, _)| r.clone())
+            .collect()
+    }
+
+    /// Fills the unanswered slots in order, `None` leaving one open.
+    fn fill(&mut self, answers: impl IntoIterator<Item = Option<SolveResultMsg>>) {
+        let mut answers = answers.into_iter();
+        for slot in self.answers.iter_mut().filter(|a| a.is_none()) {
+            *slot = answers.next().flatten();
+        }
+    }
+
+    /// Every answer, once there is one for each request.
+    fn answered(&self) -> Option<Vec<SolveResultMsg>> {
+        self.answers.iter().copied().collect()
+    }
+}
+
+/// Answers what it can of a round of batches by `until`: solved as one
+/// batch (a backend shares work across it), or batch by batch when that
+/// fails, so one client's bad request is refused to it alone. A solve still
+/// running at `until` leaves its slot open, to go on in a later round.
+fn serve_round(solver: &mut Solver<Box<dyn Backend>>, round: &mut [Waiting], until: Instant) {
+    let pending: Vec<Vec<SolveRequest>> = round.iter().map(Waiting::unanswered).collect();
+    if round.iter().all(|w| w.requests.is_ok()) {
+        let all: Vec<SolveRequest> = pending.concat();
+        if let Ok(results) = solver.solve_until(&all, Some(until)) {
+            let mut results = results.into_iter().map(|r| r.as_ref().map(encode));
+            for (waiting, batch) in round.iter_mut().zip(&pending) {
+                waiting.fill(results.by_ref().take(batch.len()));
             }
-        })
-        .collect()
+            return;
+        }
+    }
+    for (waiting, requests) in round.iter_mut().zip(pending) {
+        if let Err(e) = &waiting.requests {
+            eprintln!("lsmdp-solver: refused a malformed batch: {e}");
+            let refused = refusal(&SolveError::Invalid(e.clone()));
+            waiting.answers.fill(Some(refused));
+            continue;
+        }
+        match solver.solve_until(&requests, Some(until)) {
+            Ok(results) => waiting.fill(results.iter().map(|r| r.as_ref().map(encode))),
+            Err(e) => {
+                eprintln!("lsmdp-solver: refused a batch of {}: {e}", requests.len());
+                solver.abandon(&requests);
+                waiting.fill(vec![Some(refusal(&e)); requests.len()]);
+            }
+        }
+    }
 }
 
 /// The wire requests as the library's, checked.

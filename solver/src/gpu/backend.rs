@@ -8,6 +8,7 @@
 //! ([`Slice`]), each binding a range of each buffer.
 
 use std::collections::HashMap;
+use std::time::Instant;
 
 use rayon::prelude::*;
 use wgpu::util::DeviceExt;
@@ -75,6 +76,9 @@ pub struct WgpuBackend {
     slices: Vec<Slice>,
     memory_limit: Option<u64>,
     tables: HashMap<TableId, GpuTable>,
+    /// Solves stopped at a round's deadline, with their buffers and how far
+    /// they got, to go on when asked again.
+    paused: HashMap<TableId, (Scratch, SolveStats)>,
     backups: u64,
 }
 
@@ -163,6 +167,7 @@ impl WgpuBackend {
             slices,
             memory_limit: budget.memory_bytes,
             tables: HashMap::new(),
+            paused: HashMap::new(),
             backups: 0,
         })
     }
@@ -172,10 +177,12 @@ impl WgpuBackend {
         self.slices.len()
     }
 
-    /// Bytes of device memory held: the layout's buffers and every table.
+    /// Bytes of device memory held: the layout's buffers, every table and
+    /// every paused solve.
     pub fn memory_in_use(&self) -> u64 {
         let tables: u64 = self.tables.values().map(|t| t.values.size() + t.policy.size()).sum();
-        self.neighbours.size() + self.valid.size() + tables
+        let paused: u64 = self.paused.values().map(|(s, _)| self.bytes_needed(&s.request)).sum();
+        self.neighbours.size() + self.valid.size() + tables + paused
     }
 
     /// A zeroed device buffer of `floats` floats.
@@ -355,13 +362,13 @@ impl WgpuBackend {
 
     /// The buffers of one solve, allocated where the adapter's own
     /// out-of-memory error comes back as an error instead of a panic.
-    fn scratch<'r>(&self, request: &'r SolveRequest, pending: u64) -> Result<Scratch<'r>, SolveError> {
+    fn scratch(&self, request: &SolveRequest, pending: u64) -> Result<Scratch, SolveError> {
         self.check_memory(request, pending)?;
         let n = self.model.valid().len();
         let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let (rewards, values) = self.rewards(request);
         let scratch = Scratch {
-            request,
+            request: request.clone(),
             u: self.buffer("u", self.model.layout().num_states() as usize),
             values,
             psi: (request.opponent != Opponent::Uniform).then(|| self.buffer("psi", n * 5)),
@@ -382,21 +389,35 @@ impl WgpuBackend {
         }
     }
 
-    /// Solves a group of independent requests together: every submission
+    /// Runs a group of independent solves together, each new or resumed
+    /// (`resumed`, in the group's order), until `until`: every submission
     /// carries a few sweeps of each solve still running, so the device has
-    /// many solves' work at once. Returns each one's table and stats.
-    fn solve_group(&mut self, requests: &[&SolveRequest]) -> Result<Vec<(GpuTable, SolveStats)>, SolveError> {
+    /// many solves' work at once. Pauses only between submissions, so a
+    /// paused solve goes on exactly as it would have. Returns each one's
+    /// table and stats, or its scratch and stats to go on with.
+    fn solve_group(
+        &mut self,
+        requests: &[&SolveRequest],
+        resumed: Vec<Option<(Scratch, SolveStats)>>,
+        until: Option<Instant>,
+    ) -> Result<Vec<GroupOutcome>, SolveError> {
         let n = self.model.valid().len();
         let mut jobs: Vec<(Scratch, SolveStats)> = Vec::with_capacity(requests.len());
         let mut pending = 0;
-        for request in requests {
-            let s = self.scratch(request, pending)?;
-            pending += self.bytes_needed(request);
-            let stats = SolveStats::START;
-            jobs.push((s, stats));
+        let mut fresh = Vec::with_capacity(requests.len());
+        for (request, resumed) in requests.iter().zip(resumed) {
+            fresh.push(resumed.is_none());
+            jobs.push(match resumed {
+                Some(job) => job,
+                None => {
+                    let s = self.scratch(request, pending)?;
+                    pending += self.bytes_needed(request);
+                    (s, SolveStats::START)
+                }
+            });
         }
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        for (s, _) in &jobs {
+        for ((s, _), _) in jobs.iter().zip(&fresh).filter(|(_, fresh)| **fresh) {
             if let Some(id) = s.request.warm_start {
                 encoder.copy_buffer_to_buffer(&self.table(id)?.values, 0, &s.values, 0, n as u64 * 4);
             }
@@ -416,7 +437,7 @@ impl WgpuBackend {
         // Plain sweeps each running solve takes in the next submission (0: finished).
         let mut batches: Vec<u32> = jobs
             .iter()
-            .map(|(s, _)| SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps))
+            .map(|(s, stats)| SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps - stats.sweeps))
             .collect();
         while batches.iter().any(|&b| b > 0) {
             let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
@@ -441,7 +462,7 @@ impl WgpuBackend {
                     // ... then the evaluations, unless it converged or was the last.
                     if stats.sweeps + slot + 1 < s.request.max_sweeps {
                         let p = Params { check: slot + 1, ..p };
-                        for _ in 0..evaluations_between_sweeps(s.request) {
+                        for _ in 0..evaluations_between_sweeps(&s.request) {
                             self.each_slice(&mut encoder, &self.kernels.fill_u, p, s, (&s.rewards, 1), 1);
                             self.each_slice(&mut encoder, &self.kernels.evaluate, p, s, (&s.rewards, 1), 1);
                         }
@@ -461,7 +482,7 @@ impl WgpuBackend {
                 let evaluated = (0..done)
                     .filter(|&j| Some(j as usize) != ran && stats.sweeps + j + 1 < s.request.max_sweeps)
                     .count() as u32;
-                let k = evaluations_between_sweeps(s.request);
+                let k = evaluations_between_sweeps(&s.request);
                 stats.sweeps += done;
                 stats.evaluations += evaluated * k;
                 stats.residual = residuals[done as usize - 1];
@@ -471,10 +492,13 @@ impl WgpuBackend {
                     None => SWEEPS_PER_SUBMISSION.min(s.request.max_sweeps - stats.sweeps),
                 };
             }
+            if until.is_some_and(|t| Instant::now() >= t) {
+                break;
+            }
         }
-        // The policy of the final values.
+        // The policy of each finished solve's values.
         let mut encoder = self.gpu.device.create_command_encoder(&Default::default());
-        for (s, _) in &jobs {
+        for ((s, _), _) in jobs.iter().zip(&batches).filter(|(_, batch)| **batch == 0) {
             self.each_slice(&mut encoder, &self.kernels.fill_u, s.params(), s, (&s.rewards, 1), 1);
             self.each_slice(&mut encoder, &self.kernels.policy, s.params(), s, (&s.policy, 5), 1);
             self.backups += n as u64;
@@ -482,15 +506,27 @@ impl WgpuBackend {
         self.submit(encoder);
         Ok(jobs
             .into_iter()
-            .map(|(s, stats)| {
-                let table = GpuTable {
-                    values: s.values,
-                    policy: s.policy,
-                };
-                (table, stats)
+            .zip(batches)
+            .map(|((s, stats), batch)| match batch {
+                0 => GroupOutcome::Done(
+                    GpuTable {
+                        values: s.values,
+                        policy: s.policy,
+                    },
+                    stats,
+                ),
+                _ => GroupOutcome::Paused(Box::new((s, stats))),
             })
             .collect())
     }
+}
+
+/// How a solve of a group ended.
+enum GroupOutcome {
+    /// Solved: its table and stats.
+    Done(GpuTable, SolveStats),
+    /// Stopped at the deadline, to go on later.
+    Paused(Box<(Scratch, SolveStats)>),
 }
 
 /// Scratch bytes one group of solves may hold at once.
@@ -552,8 +588,8 @@ fn slices(model: &Model, neighbours: &[i32], binding: u64, align: u64) -> Result
 }
 
 /// One solve's device buffers while it runs; `values` and `policy` become its table.
-struct Scratch<'a> {
-    request: &'a SolveRequest,
+struct Scratch {
+    request: SolveRequest,
     u: wgpu::Buffer,
     values: wgpu::Buffer,
     /// The mixture `ψ̄`, five per state (none for a uniform opponent).
@@ -565,7 +601,7 @@ struct Scratch<'a> {
     policy: wgpu::Buffer,
 }
 
-impl Scratch<'_> {
+impl Scratch {
     fn params(&self) -> Params {
         Params {
             count: 0,
@@ -656,9 +692,15 @@ impl Backend for WgpuBackend {
         }
     }
 
-    fn solve_batch(&mut self, jobs: &[(TableId, &SolveRequest)]) -> Result<Vec<SolveStats>, SolveError> {
-        for (_, request) in jobs {
-            crate::cpu::check_request(request, self.model(), |t| self.tables.contains_key(&t))?;
+    fn solve_until(
+        &mut self,
+        jobs: &[(TableId, &SolveRequest)],
+        until: Option<Instant>,
+    ) -> Result<Vec<Option<SolveStats>>, SolveError> {
+        for (id, request) in jobs {
+            if !self.paused.contains_key(id) {
+                crate::cpu::check_request(request, self.model(), |t| self.tables.contains_key(&t))?;
+            }
         }
         let mut stats = Vec::with_capacity(jobs.len());
         let mut start = 0;
@@ -668,30 +710,43 @@ impl Backend for WgpuBackend {
                 .memory_limit
                 .map_or(u64::MAX, |l| l.saturating_sub(self.memory_in_use()));
             let cap = GROUP_BYTES.min(free);
+            let new_bytes = |(id, r): &(TableId, &SolveRequest)| match self.paused.contains_key(id) {
+                true => 0,
+                false => self.bytes_needed(r),
+            };
             let mut end = start + 1;
-            let mut bytes = self.bytes_needed(jobs[start].1);
-            while end < jobs.len() && bytes + self.bytes_needed(jobs[end].1) <= cap {
-                bytes += self.bytes_needed(jobs[end].1);
+            let mut bytes = new_bytes(&jobs[start]);
+            while end < jobs.len() && bytes + new_bytes(&jobs[end]) <= cap {
+                bytes += new_bytes(&jobs[end]);
                 end += 1;
             }
             let group: Vec<&SolveRequest> = jobs[start..end].iter().map(|(_, r)| *r).collect();
+            let resumed = jobs[start..end].iter().map(|(id, _)| self.paused.remove(id)).collect();
             let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-            let solved = self.solve_group(&group);
+            let solved = self.solve_group(&group, resumed, until);
             let failed = match (pollster::block_on(scope.pop()), solved) {
                 (Some(e), _) => SolveError::Unavailable(format!("GPU validation failed: {e}").replace('\n', " ")),
                 (None, Err(e)) => e,
                 (None, Ok(done)) => {
-                    for ((id, _), (table, s)) in jobs[start..end].iter().zip(done) {
-                        self.tables.insert(*id, table);
-                        stats.push(s);
+                    for ((id, _), outcome) in jobs[start..end].iter().zip(done) {
+                        match outcome {
+                            GroupOutcome::Done(table, s) => {
+                                self.tables.insert(*id, table);
+                                stats.push(Some(s));
+                            }
+                            GroupOutcome::Paused(job) => {
+                                self.paused.insert(*id, *job);
+                                stats.push(None);
+                            }
+                        }
                     }
                     start = end;
                     continue;
                 }
             };
-            // A batch fails whole: drop the tables it made.
+            // A batch fails whole: drop the tables and paused solves it made.
             for (done, _) in &jobs[..start] {
-                self.tables.remove(done);
+                self.remove(*done);
             }
             return Err(failed);
         }
@@ -757,6 +812,7 @@ impl Backend for WgpuBackend {
 
     fn remove(&mut self, id: TableId) {
         self.tables.remove(&id);
+        self.paused.remove(&id);
     }
 
     fn backups(&self) -> u64 {
