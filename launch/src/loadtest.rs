@@ -106,6 +106,9 @@ pub struct Summary {
     pub layout: String,
     /// Clients started.
     pub clients: usize,
+    /// Rogue clients beside them (`--rogue`), sending the longest batches
+    /// the solver takes until the others end; not in the figures.
+    pub rogues: u32,
     /// Seconds from the first client's start to the last one's end.
     pub seconds: f64,
     /// Solve requests answered, in all.
@@ -133,6 +136,7 @@ impl Summary {
         backend: String,
         layout: String,
         reports: Vec<(u32, u8, Result<ClientReport, String>)>,
+        rogues: u32,
         solver: SolverSide,
     ) -> Summary {
         let mut exchanges = ExchangeCounts::default();
@@ -181,6 +185,7 @@ impl Summary {
             backend,
             layout,
             clients: reports.len(),
+            rogues,
             seconds,
             solves,
             solves_per_s: per_s(solves as f64),
@@ -200,12 +205,16 @@ impl Summary {
     pub fn render(&self) -> String {
         let e = self.exchanges;
         let mut out = format!(
-            "load test: {} clients for {:.1} s on {}, solver {}, on {}\n\
+            "load test: {} clients{} for {:.1} s on {}, solver {}, on {}\n\
              throughput: {:.1} solves/s, {:.3e} state backups/s; cache hits {:.1}%\n\
              batches: {} sent = {} answered + {} busy + {} errors + {} unanswered\n\
              solver: {:.1} MiB of tables, {} evicted, {} busy answers, {} batches of clients that left\n\
              latency per batch, ms:\n",
             self.clients,
+            match self.rogues {
+                0 => String::new(),
+                n => format!(" beside {n} rogue (batches of 64 solves of 10,000 sweeps)"),
+            },
             self.seconds,
             self.layout,
             self.backend,

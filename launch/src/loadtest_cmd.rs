@@ -50,6 +50,12 @@ pub(crate) struct LoadtestArgs {
     /// Also write the summary as JSON here.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
+    /// Rogue clients beside the others, each sending the longest batches the
+    /// solver takes (64 plain solves of 10,000 sweeps), one after another,
+    /// until the others end: the solver's round budget should keep them
+    /// from delaying the others by more than a round.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=4))]
+    rogue: u32,
     /// Run once per client count and print throughput and p99 against it.
     #[arg(long, value_name = "N,N,...", value_delimiter = ',', conflicts_with = "clients",
           value_parser = clap::value_parser!(u32).range(1..=24))]
@@ -315,6 +321,24 @@ fn drive(
             .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))?;
         children.push((k, level, Some(child)));
     }
+    let mut rogues = Vec::new();
+    for k in clients..clients + args.rogue {
+        let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
+        command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
+        command.args(["--prefix", prefix, "--client", &k.to_string(), "--rogue", "--batches", "1000000"]);
+        if let Some(layout) = &args.layout.layout {
+            command.arg("--layout").arg(layout);
+        }
+        let rogue = command
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(File::create(work.join(format!("rogue-{k}.log")))?)
+            .spawn()
+            .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))?;
+        rogues.push(rogue);
+    }
+    // Rogues end with the others (their batches are abandoned then).
+    let _rogues = KillOnDrop(rogues);
     let started = Instant::now();
     let live = std::io::stderr().is_terminal();
     let mut shown = Instant::now();
@@ -390,8 +414,21 @@ fn drive(
         backend,
         layout,
         reports,
+        args.rogue,
         solver,
     ))
+}
+
+/// Child processes killed, and waited for, when it goes.
+struct KillOnDrop(Vec<Child>);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        for child in &mut self.0 {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
 }
 
 /// The progress line: the solver's counters since the start.

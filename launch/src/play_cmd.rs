@@ -92,11 +92,7 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
 
 /// `tick 3  yellow up    red left  | yellow thinks red: ... | solves ...`.
 fn progress_line(tick: &Tick, beliefs: &[Option<Marginals>; 2], seconds: f64) -> String {
-    let mut line = format!("tick {:>3}", tick.tick);
-    for (name, &action) in ROBOT_NAMES.iter().zip(&tick.actions) {
-        let action = world::Action::ALL[usize::from(action)];
-        line.push_str(&format!("  {name} {:<5}", action.name()));
-    }
+    let mut line = crate::render::tick_head(tick.tick, tick.actions, tick.defaulted);
     for (r, belief) in beliefs.iter().enumerate() {
         let (name, about) = (ROBOT_NAMES[r], ROBOT_NAMES[1 - r]);
         match belief {

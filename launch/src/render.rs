@@ -2,26 +2,32 @@
 
 use std::fmt::Write;
 
-use world::entity::STATE_ENTITY_NAMES;
-use world::{Cell, Landmark, Layout, State};
+use world::entity::{ROBOT_LETTERS, ROBOT_NAMES, STATE_ENTITY_NAMES};
+use world::{Cell, Layout, Object, State};
 
 /// One character per entity: landmarks in capitals, objects in lower case,
 /// robots by their colour.
 fn symbol(layout: &Layout, state: &State, cell: Cell) -> char {
     if let Some(l) = layout.landmark_at(cell) {
-        return match l {
-            Landmark::Tree => 'T',
-            Landmark::Saw => 'S',
-            Landmark::Fire => 'F',
-        };
+        return l.letter();
     }
     match state.entities().iter().position(|&c| c == cell) {
-        Some(0) => 'Y',
-        Some(1) => 'R',
-        Some(2) => 'w',
-        Some(3) => 'l',
+        Some(r @ (0 | 1)) => ROBOT_LETTERS[r],
+        Some(o @ (2 | 3)) => Object::ALL[o - 2].letter(),
         _ => '.',
     }
+}
+
+/// The head of a tick's progress line, shared by `play` and `run`:
+/// `tick   3  yellow up     red left (no answer: stays)`.
+pub fn tick_head(tick: u32, actions: [u8; 2], defaulted: [bool; 2]) -> String {
+    let mut line = format!("tick {tick:>3}");
+    for ((name, &a), &d) in ROBOT_NAMES.iter().zip(&actions).zip(&defaulted) {
+        let action = world::Action::from_index(a).map_or("?", |a| a.name());
+        let default = if d { " (no answer: stays)" } else { "" };
+        let _ = write!(line, "  {name} {action:<5}{default}");
+    }
+    line
 }
 
 /// The grid with column numbers on top, row numbers on the left, and a legend.

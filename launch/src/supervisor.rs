@@ -268,12 +268,7 @@ impl Progress {
     /// Shows the waiting tick, with whatever beliefs arrived for it.
     fn flush(&mut self, console: &mut Console) -> anyhow::Result<()> {
         let Some(s) = self.waiting.take() else { return Ok(()) };
-        let mut line = format!("tick {:>3}", s.tick - 1);
-        for (name, (&a, &d)) in ROBOT_NAMES.iter().zip(s.last_actions.iter().zip(&s.defaulted)) {
-            let action = world::Action::from_index(a).map_or("?", |a| a.name());
-            let default = if d != 0 { " (no answer: stays)" } else { "" };
-            line.push_str(&format!("  {name} {action:<5}{default}"));
-        }
+        let mut line = crate::render::tick_head(s.tick - 1, s.last_actions, s.defaulted.map(|d| d != 0));
         let beliefs = self.beliefs.remove(&(s.tick - 1)).unwrap_or_default();
         self.beliefs.retain(|&t, _| t >= s.tick);
         for (r, t) in beliefs.iter().enumerate() {

@@ -7,11 +7,13 @@ use world::Layout;
 use crate::backend::{Backend, SolveError, SolveStats};
 use crate::bellman::Model;
 use crate::cpu::CpuBackend;
-use crate::gpu::{DeviceBudget, Gpu, WgpuBackend};
+#[cfg(feature = "gpu")]
+use crate::gpu::{Gpu, WgpuBackend};
 use crate::request::{SolveRequest, TableId};
 
 /// Which backend to solve on.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum BackendChoice {
     /// wgpu when the adapter is a real GPU, else the CPU (lavapipe is slower
@@ -29,22 +31,33 @@ pub fn resolve(choice: BackendChoice) -> &'static str {
     match choice {
         BackendChoice::Cpu => "cpu",
         BackendChoice::Wgpu => "wgpu",
-        BackendChoice::Auto => match real_gpu() {
-            Some(_) => "wgpu",
-            None => "cpu",
-        },
+        #[cfg(feature = "gpu")]
+        BackendChoice::Auto if real_gpu().is_some() => "wgpu",
+        BackendChoice::Auto => "cpu",
     }
 }
 
 /// A real GPU's adapter, if the machine has one. On Linux, a machine without
 /// GPU device nodes is not probed at all: the probe would find lavapipe only,
 /// and Mesa's Vulkan driver prints noise on headless machines when probed.
+#[cfg(feature = "gpu")]
 fn real_gpu() -> Option<Gpu> {
     let nodes = ["/dev/dri", "/dev/nvidia0", "/dev/nvidiactl", "/dev/kfd"];
     if cfg!(target_os = "linux") && !nodes.iter().any(|n| std::path::Path::new(n).exists()) {
         return None;
     }
     Gpu::open().ok().filter(Gpu::is_real_gpu)
+}
+
+/// What the wgpu backend may use of the adapter. Both default to the adapter's
+/// own: its binding limit, and its memory (an allocation it refuses).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DeviceBudget {
+    /// The largest range bound at once, if lower than the adapter's limit.
+    pub binding_bytes: Option<u64>,
+    /// Device memory the backend may hold (tables and a solve's scratch),
+    /// for sharing a GPU; a request that would exceed it is refused.
+    pub memory_bytes: Option<u64>,
 }
 
 /// What a backend may use of the machine.
@@ -89,21 +102,27 @@ pub fn open_backend(
     layout: &Layout,
     options: BackendOptions,
 ) -> Result<Box<dyn Backend>, SolveError> {
+    #[cfg(feature = "gpu")]
     let gpu = match choice {
         BackendChoice::Cpu => None,
         BackendChoice::Wgpu => Some(Gpu::open().map_err(|e| SolveError::Unavailable(e.to_string()))?),
         BackendChoice::Auto => real_gpu(),
     };
-    Ok(match gpu {
-        Some(gpu) => Box::new(WgpuBackend::new(layout, gpu, options.device)?),
-        None => {
-            let mut cpu = CpuBackend::new(layout, options.threads)?;
-            if options.memory_bytes.is_some() {
-                cpu.set_memory_limit(options.memory_bytes);
-            }
-            Box::new(cpu)
-        }
-    })
+    #[cfg(feature = "gpu")]
+    if let Some(gpu) = gpu {
+        return Ok(Box::new(WgpuBackend::new(layout, gpu, options.device)?));
+    }
+    #[cfg(not(feature = "gpu"))]
+    if choice == BackendChoice::Wgpu {
+        return Err(SolveError::Unavailable(
+            "this build has no wgpu backend (the solver crate's `gpu` feature is off)".into(),
+        ));
+    }
+    let mut cpu = CpuBackend::new(layout, options.threads)?;
+    if options.memory_bytes.is_some() {
+        cpu.set_memory_limit(options.memory_bytes);
+    }
+    Ok(Box::new(cpu))
 }
 
 impl Backend for Box<dyn Backend> {

@@ -5,7 +5,8 @@
 mod common;
 
 use common::request;
-use solver::gpu::{DeviceBudget, Gpu, WgpuBackend};
+use solver::DeviceBudget;
+use solver::gpu::{Gpu, WgpuBackend};
 use solver::{Opponent, SolveError, Solver};
 use world::{Goal, Layout};
 

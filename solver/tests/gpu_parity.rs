@@ -7,7 +7,8 @@
 //! bug: a kernel out of step with the Rust, or a shader compiler rewriting
 //! arithmetic that `vi.wgsl`'s `keep` should have fenced off.
 
-use solver::gpu::{DeviceBudget, Gpu, WgpuBackend};
+use solver::DeviceBudget;
+use solver::gpu::{Gpu, WgpuBackend};
 use solver::reward::MOVE_COST;
 use solver::{Backend, CpuBackend, Opponent, Reward, SolveRequest, TableId};
 use world::{Goal, Layout};

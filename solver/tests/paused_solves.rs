@@ -4,7 +4,8 @@
 
 use std::time::Instant;
 
-use solver::gpu::{DeviceBudget, Gpu, WgpuBackend};
+use solver::DeviceBudget;
+use solver::gpu::{Gpu, WgpuBackend};
 use solver::reward::MOVE_COST;
 use solver::{Backend, CpuBackend, Opponent, Reward, SolveRequest, Solver};
 use world::{Goal, Layout};

@@ -25,6 +25,15 @@ impl Landmark {
             Landmark::Fire => "fire",
         }
     }
+
+    /// The landmark's letter on a drawn grid (capitals: landmarks).
+    pub fn letter(self) -> char {
+        match self {
+            Landmark::Tree => 'T',
+            Landmark::Saw => 'S',
+            Landmark::Fire => 'F',
+        }
+    }
 }
 
 /// A movable object, pushed by robots.
@@ -52,7 +61,18 @@ impl Object {
             Object::Log => "log",
         }
     }
+
+    /// The object's letter on a drawn grid (lower case: objects).
+    pub fn letter(self) -> char {
+        match self {
+            Object::Water => 'w',
+            Object::Log => 'l',
+        }
+    }
 }
+
+/// The robots' letters on a drawn grid, by robot index.
+pub const ROBOT_LETTERS: [char; 2] = ['Y', 'R'];
 
 /// The robots' names, by robot index: yellow is robot 0, red is robot 1.
 pub const ROBOT_NAMES: [&str; 2] = ["yellow", "red"];

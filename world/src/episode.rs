@@ -69,26 +69,27 @@ impl Episode {
 
 /// The flags that say which episode to run, shared by `lsmdp play`, `lsmdp
 /// run` and the world and agent processes, so all resolve it the same way.
-#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 #[serde(deny_unknown_fields)]
 pub struct EpisodeArgs {
     /// A paper scenario, 1..180 [default: 77].
-    #[arg(long, conflicts_with = "scenario_file", allow_negative_numbers = true)]
+    #[cfg_attr(feature = "cli", arg(long, conflicts_with = "scenario_file", allow_negative_numbers = true))]
     pub scenario: Option<i64>,
     /// A scenario file instead (see scenarios/examples/).
-    #[arg(long, value_name = "FILE")]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "FILE"))]
     pub scenario_file: Option<std::path::PathBuf>,
     /// The layout file [default: the scenario's, else the built-in small world].
-    #[arg(long, value_name = "FILE")]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "FILE"))]
     pub layout: Option<std::path::PathBuf>,
     /// Reasoning levels of yellow and red, each 0..3 [default: the scenario's, 2,1 for paper scenarios].
-    #[arg(long, value_name = "LY,LR", value_parser = parse_levels)]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "LY,LR", value_parser = parse_levels))]
     pub levels: Option<[u8; 2]>,
     /// Ticks to run [default: the scenario's horizon, 40].
-    #[arg(long, value_name = "T", value_parser = clap::value_parser!(u32).range(1..))]
+    #[cfg_attr(feature = "cli", arg(long, value_name = "T", value_parser = clap::value_parser!(u32).range(1..)))]
     pub ticks: Option<u32>,
     /// The seed of the world's clash draws.
-    #[arg(long, default_value_t = DEFAULT_SEED)]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = DEFAULT_SEED))]
     #[serde(default = "default_seed")]
     pub seed: u64,
 }

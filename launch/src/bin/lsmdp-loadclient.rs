@@ -3,7 +3,10 @@
 //! random walk (the other robot moves at random), episode after episode, so
 //! its stream is the one a real robot sends: cold solves, warm starts, and
 //! cache hits where clients meet the same states. It times every batch and
-//! prints its counts and latencies as one JSON line when time is up.
+//! prints its counts and latencies as one JSON line when time is up. A rogue
+//! client (`--rogue`) sends the longest batches the solver takes instead,
+//! one after another, until it is killed: the load the solver's round
+//! budget keeps from delaying the others.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -12,10 +15,12 @@ use agents::bus_solver::BusSolver;
 use agents::{PlannerConfig, SocialRobot, SolveService};
 use bus_schemas::Bus;
 use clap::Parser;
+use bus_schemas::MAX_BATCH;
 use launch::loadtest::ClientReport;
-use solver::{SolveError, SolveRequest, SolveResult};
+use solver::backend::MAX_SWEEPS;
+use solver::{Opponent, Reward, SolveError, SolveRequest, SolveResult};
 use world::dynamics::splitmix64;
-use world::{Action, ClashDraw, EpisodeArgs, step};
+use world::{Action, ClashDraw, EpisodeArgs, Goal, ResolvedEpisode, step};
 
 /// One load-test client.
 #[derive(Parser)]
@@ -28,8 +33,12 @@ struct Args {
     #[arg(long)]
     client: u32,
     /// The planning level of the robot it plays.
-    #[arg(long, value_parser = world::episode::parse_level)]
-    level: u8,
+    #[arg(long, value_parser = world::episode::parse_level, required_unless_present = "rogue")]
+    level: Option<u8>,
+    /// Send batches of 64 plain solves of 10,000 sweeps each (new ones each
+    /// time) until killed, instead of playing a robot.
+    #[arg(long, conflicts_with = "level")]
+    rogue: bool,
     #[command(flatten)]
     episode: EpisodeArgs,
     /// Stop after this long, in ms ...
@@ -96,48 +105,80 @@ impl SolveService for Timed<'_> {
 
 fn run(args: &Args) -> Result<ClientReport, Box<dyn std::error::Error>> {
     let episode = args.episode.resolve().map_err(|e| e.to_string())?;
-    let layout = episode.layout.clone();
     let bus = Bus::join(&args.prefix, &format!("loadclient-{}", args.client))?;
     let started = Instant::now();
     let mut timed = Timed {
         // Longer than any one batch of the small world takes; a batch lost on
-        // the way is then counted unanswered and sent again, not waited on.
-        solver: BusSolver::new(&bus, Duration::from_secs(30))?,
+        // the way is then counted unanswered and sent again, not waited on. A
+        // rogue's batches are long by design: it waits until told to stop.
+        solver: BusSolver::new(&bus, Duration::from_secs(if args.rogue { 24 * 3600 } else { 30 }))?,
         started,
         until: args.duration_ms.map(|ms| started + Duration::from_millis(ms)),
         batches_left: args.batches,
         report: ClientReport {
             client: args.client,
-            level: args.level,
+            level: args.level.unwrap_or(0),
             ..ClientReport::default()
         },
     };
+    match args.level {
+        Some(level) => play(&mut timed, &episode, level, args.client),
+        None => rogue(&mut timed),
+    }
+    timed.report.exchanges = timed.solver.counts;
+    timed.report.seconds = started.elapsed().as_secs_f64();
+    Ok(timed.report)
+}
+
+/// Plays a social robot of `level` against random moves, episode after
+/// episode, until the test is over.
+fn play(timed: &mut Timed, episode: &ResolvedEpisode, level: u8, client: u32) {
+    let layout = &episode.layout;
     let mut spec = episode.scenario.robots[0].clone();
-    spec.level = args.level;
+    spec.level = level;
     // The other robot's moves and the clash draws, from the client's number.
-    let seed = u64::from(args.client) + 1;
+    let seed = u64::from(client) + 1;
     let draw = ClashDraw::new(seed);
     let mut moves = 0u64;
     'episodes: while !timed.over() {
         let mut robot = SocialRobot::new(0, spec.clone(), PlannerConfig::default());
         let mut state = layout.start();
         for tick in 0..episode.ticks {
-            let plan = match robot.plan(&mut timed, layout.index(&state)) {
+            let plan = match robot.plan(timed, layout.index(&state)) {
                 Ok(plan) => plan,
                 Err(SolveError::Unavailable(why)) if why == OVER => break 'episodes,
                 Err(e) => {
-                    eprintln!("lsmdp-loadclient {}: {e}; starting a new episode", args.client);
+                    eprintln!("lsmdp-loadclient {client}: {e}; starting a new episode");
                     continue 'episodes;
                 }
             };
             moves += 1;
             let other = Action::ALL[(splitmix64(seed ^ splitmix64(moves)) % 5) as usize];
             let actions = [plan.action, other];
-            state = draw.pick(u64::from(tick), &step(&layout, &state, actions)).state;
+            state = draw.pick(u64::from(tick), &step(layout, &state, actions)).state;
             robot.observe(actions, [false; 2]);
         }
     }
-    timed.report.exchanges = timed.solver.counts;
-    timed.report.seconds = started.elapsed().as_secs_f64();
-    Ok(timed.report)
+}
+
+/// Sends the longest batches the solver takes, each new (so no cache
+/// answers them), until the test is over or the client is stopped.
+fn rogue(timed: &mut Timed) {
+    for batch in 0u32.. {
+        let requests: Vec<SolveRequest> = (0..MAX_BATCH as u32)
+            .map(|k| SolveRequest {
+                robot: 0,
+                reward: Reward::physical(&[Goal::LogFire], 0).to_f32(),
+                move_cost: 0.05 + (batch * MAX_BATCH as u32 + k) as f32 * 1e-6,
+                opponent: Opponent::Uniform,
+                warm_start: None,
+                tol: 0.0,
+                max_sweeps: MAX_SWEEPS,
+                query_states: Vec::new(),
+            })
+            .collect();
+        if timed.solve_batch(&requests).is_err() {
+            return; // over, or stopped
+        }
+    }
 }

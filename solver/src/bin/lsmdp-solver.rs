@@ -10,10 +10,9 @@ use bus_schemas::{
     SolveResultMsg, SolverStatsMsg, send,
 };
 use clap::Parser;
-use solver::gpu::DeviceBudget;
 use solver::queue::FairQueue;
 use solver::{
-    Backend, BackendChoice, BackendOptions, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId,
+    Backend, BackendChoice, BackendOptions, DeviceBudget, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId,
     open_backend,
 };
 use world::Layout;

@@ -15,6 +15,7 @@ use wgpu::util::DeviceExt;
 use world::Layout;
 
 use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
+use crate::select::DeviceBudget;
 use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps, mib, over_memory_limit};
 use crate::bellman::{Model, UNIFORM, mix};
 use crate::request::{Opponent, SolveRequest, TableId};
@@ -25,17 +26,6 @@ const VI_WGSL: &str = include_str!("vi.wgsl");
 /// Plain sweeps encoded into one submission (each with the evaluation
 /// sweeps after it).
 const SWEEPS_PER_SUBMISSION: u32 = 4;
-
-/// What the backend may use of the adapter. Both default to the adapter's
-/// own: its binding limit, and its memory (an allocation it refuses).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct DeviceBudget {
-    /// The largest range bound at once, if lower than the adapter's limit.
-    pub binding_bytes: Option<u64>,
-    /// Device memory the backend may hold (tables and a solve's scratch),
-    /// for sharing a GPU; a request that would exceed it is refused.
-    pub memory_bytes: Option<u64>,
-}
 
 /// A table on the device.
 struct GpuTable {

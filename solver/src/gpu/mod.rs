@@ -5,7 +5,7 @@
 
 mod backend;
 
-pub use backend::{DeviceBudget, WgpuBackend};
+pub use backend::WgpuBackend;
 use wgpu::util::DeviceExt;
 use world::{Action, Cell, Layout};
 

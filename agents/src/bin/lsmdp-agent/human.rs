@@ -15,12 +15,13 @@ use ratatui::layout::{Constraint, Layout as Split};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
-use world::{Action, Cell, Goal, InteractionKind, Landmark, Layout, State};
+use world::entity::{ROBOT_LETTERS, ROBOT_NAMES};
+use world::{Action, Cell, Goal, InteractionKind, Layout, State};
 
 use crate::{Driver, Ports, last_actions, state_of};
 
-/// The robots' names and colours, by robot.
-const ROBOTS: [(&str, char, Color); 2] = [("yellow", 'Y', Color::Yellow), ("red", 'R', Color::Red)];
+/// The robots' colours on the screen, by robot.
+const ROBOT_COLOURS: [Color; 2] = [Color::Yellow, Color::Red];
 
 /// A person at the keyboard.
 pub struct Human {
@@ -195,8 +196,8 @@ impl Screen<'_> {
     /// The side panel: who I am, the tick, what to do, the other's belief.
     fn panel(&self) -> Vec<Line<'static>> {
         let h = self.human;
-        let (name, letter, colour) = ROBOTS[h.me];
-        let other = ROBOTS[1 - h.me].0;
+        let (name, letter, colour) = (ROBOT_NAMES[h.me], ROBOT_LETTERS[h.me], ROBOT_COLOURS[h.me]);
+        let other = ROBOT_NAMES[1 - h.me];
         let bold = Style::default().add_modifier(Modifier::BOLD);
         let mut lines = vec![Line::from(vec![
             Span::raw("You are "),
@@ -254,7 +255,7 @@ impl Screen<'_> {
 /// One cell, three columns wide.
 fn cell_span(layout: &Layout, state: &State, cell: Cell, me: usize) -> Span<'static> {
     if let Some(r) = state.robots.iter().position(|&c| c == cell) {
-        let (_, letter, colour) = ROBOTS[r];
+        let (letter, colour) = (ROBOT_LETTERS[r], ROBOT_COLOURS[r]);
         let style = Style::default().fg(colour).add_modifier(Modifier::BOLD);
         let style = if r == me {
             style.add_modifier(Modifier::REVERSED)
@@ -264,18 +265,11 @@ fn cell_span(layout: &Layout, state: &State, cell: Cell, me: usize) -> Span<'sta
         return Span::styled(format!(" {letter} "), style);
     }
     if let Some(o) = state.object_at(cell) {
-        let letter = if o == 0 { 'w' } else { 'l' };
+        let letter = world::Object::ALL[o].letter();
         return Span::styled(format!(" {letter} "), Style::default().fg(Color::Cyan));
     }
     match layout.landmark_at(cell) {
-        Some(l) => {
-            let letter = match l {
-                Landmark::Tree => 'T',
-                Landmark::Saw => 'S',
-                Landmark::Fire => 'F',
-            };
-            Span::styled(format!(" {letter} "), Style::default().fg(Color::Green))
-        }
+        Some(l) => Span::styled(format!(" {} ", l.letter()), Style::default().fg(Color::Green)),
         None => Span::raw(" . "),
     }
 }
