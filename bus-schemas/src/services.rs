@@ -151,6 +151,75 @@ const FILE_SUFFIXES: [&str; 13] = [
     ".port_tag",
 ];
 
+/// The endings of the files iceoryx2 keeps in its own directory for a node
+/// (beside some of [`FILE_SUFFIXES`]).
+const NODE_FILE_SUFFIXES: [&str; 2] = [".node_monitor_context", ".node_monitor_owner_lock"];
+
+/// iceoryx2's own directory (its default configuration): services and nodes.
+fn iceoryx2_dirs() -> [std::path::PathBuf; 2] {
+    let config = Config::default();
+    let path = |p: iceoryx2::prelude::Path| std::path::PathBuf::from(p.to_string());
+    [path(config.global.service_dir()), path(config.global.node_dir())]
+}
+
+/// Whether `name`, in iceoryx2's directory, is a file it keeps for the run
+/// with `prefix`: the run's file prefix and one of iceoryx2's endings.
+fn is_run_record(name: &str, prefix: &str) -> bool {
+    name.starts_with(&file_prefix(prefix))
+        && FILE_SUFFIXES
+            .iter()
+            .chain(&NODE_FILE_SUFFIXES)
+            .any(|s| name.ends_with(s))
+}
+
+/// Whether the entry is a plain file of this user's.
+fn owned_file(entry: &std::fs::DirEntry) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let me = std::fs::metadata("/proc/self").map(|m| m.uid());
+    entry
+        .metadata()
+        .is_ok_and(|m| m.is_file() && me.is_ok_and(|me| m.uid() == me))
+}
+
+/// This user's files of the run with `prefix`: its shared memory in
+/// `/dev/shm`, and what iceoryx2 keeps of its services and nodes in its own
+/// directory (node folders included, one level down).
+pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
+    let entries = |dir: &std::path::Path| std::fs::read_dir(dir).into_iter().flatten().flatten();
+    let mut files: Vec<std::path::PathBuf> = entries(std::path::Path::new("/dev/shm"))
+        .filter(|e| owned_file(e) && is_run_file(&e.file_name().to_string_lossy(), prefix))
+        .map(|e| e.path())
+        .collect();
+    for dir in iceoryx2_dirs() {
+        for e in entries(&dir) {
+            let inner: Vec<std::fs::DirEntry> = match e.file_type() {
+                Ok(t) if t.is_dir() => entries(&e.path()).collect(),
+                _ => vec![e],
+            };
+            files.extend(
+                inner
+                    .iter()
+                    .filter(|e| owned_file(e) && is_run_record(&e.file_name().to_string_lossy(), prefix))
+                    .map(std::fs::DirEntry::path),
+            );
+        }
+    }
+    files
+}
+
+/// Makes the run's shared memory this user's alone: iceoryx2 opens one
+/// management file to everyone (`.global_mgmt`); the rest it makes owner-only.
+fn keep_to_owner(prefix: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    for file in run_files(prefix) {
+        if let Ok(m) = std::fs::metadata(&file)
+            && m.permissions().mode() & 0o077 != 0
+        {
+            let _ = std::fs::set_permissions(&file, std::fs::Permissions::from_mode(m.permissions().mode() & 0o700));
+        }
+    }
+}
+
 /// Whether `name`, in `/dev/shm`, is one of the files iceoryx2 makes for the
 /// run with `prefix`: the run's file prefix, a hexadecimal hash, then
 /// iceoryx2's own parts and endings.
@@ -178,6 +247,7 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| fail("cannot join the bus")(&e))?;
+        keep_to_owner(prefix);
         let parent = std::os::unix::process::parent_id();
         let launcher = std::env::var(LAUNCHER_PID)
             .ok()
@@ -208,42 +278,43 @@ impl Bus {
                 .is_none_or(|pid| std::os::unix::process::parent_id() == pid)
     }
 
-    /// Removes what iceoryx2 keeps of a finished run's bus in `/dev/shm`:
-    /// the files it made for that prefix, owned by this user, and no other.
-    /// Call it once no process of the run is left, with no `Bus` of that
-    /// prefix open. Returns how many files went.
+    /// Removes what iceoryx2 keeps of a finished run's bus, in `/dev/shm`
+    /// and in its own directory: the files it made for that prefix, owned
+    /// by this user, and no other (and a node folder left empty). Call it
+    /// once no process of the run is left, with no `Bus` of that prefix
+    /// open. Returns how many files went.
     pub fn remove_leftovers(prefix: &str) -> usize {
-        use std::os::unix::fs::MetadataExt;
-        let (Ok(entries), Ok(me)) = (std::fs::read_dir("/dev/shm"), std::fs::metadata("/proc/self")) else {
-            return 0;
-        };
         let mut removed = 0;
-        for entry in entries.flatten() {
-            let ours = entry.metadata().is_ok_and(|m| m.is_file() && m.uid() == me.uid());
-            if ours && is_run_file(&entry.file_name().to_string_lossy(), prefix) {
-                removed += usize::from(std::fs::remove_file(entry.path()).is_ok());
+        for file in run_files(prefix) {
+            removed += usize::from(std::fs::remove_file(&file).is_ok());
+            if let Some(dir) = file.parent().filter(|d| !iceoryx2_dirs().iter().any(|top| top == d)) {
+                let _ = std::fs::remove_dir(dir); // only if that left it empty
             }
         }
         removed
     }
 
     /// Removes what runs with launcher-made prefixes (`lsmdp_PID_…`) whose
-    /// launcher has died left in `/dev/shm` (a SIGKILLed `lsmdp run`).
-    /// Returns how many files went.
+    /// launcher has died left behind (a SIGKILLed `lsmdp run`), in
+    /// `/dev/shm` and in iceoryx2's directory. Returns how many files went.
     pub fn reclaim_dead_runs() -> usize {
-        let Ok(entries) = std::fs::read_dir("/dev/shm") else {
-            return 0;
-        };
-        let mut dead: Vec<String> = entries
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let prefix = name.split('.').next()?.to_string();
-                let pid: u32 = prefix.strip_prefix("lsmdp_")?.split('_').next()?.parse().ok()?;
-                let alive = std::path::Path::new(&format!("/proc/{pid}")).exists();
-                (!alive && is_run_file(&name, &prefix)).then_some(prefix)
-            })
+        let entries = |dir: &std::path::Path| std::fs::read_dir(dir).into_iter().flatten().flatten();
+        let mut names: Vec<String> = entries(std::path::Path::new("/dev/shm"))
+            .chain(entries(&iceoryx2_dirs()[0]))
+            .map(|e| e.file_name().to_string_lossy().into_owned())
             .collect();
+        names.retain(|name| {
+            let prefix = name.split('.').next().unwrap_or_default();
+            let pid = prefix.strip_prefix("lsmdp_").and_then(|rest| rest.split('_').next());
+            match pid.and_then(|p| p.parse::<u32>().ok()) {
+                Some(pid) => {
+                    !std::path::Path::new(&format!("/proc/{pid}")).exists()
+                        && (is_run_file(name, prefix) || is_run_record(name, prefix))
+                }
+                None => false,
+            }
+        });
+        let mut dead: Vec<&str> = names.iter().filter_map(|n| n.split('.').next()).collect();
         dead.sort();
         dead.dedup();
         dead.iter().map(|p| Bus::remove_leftovers(p)).sum()
@@ -536,4 +607,43 @@ pub fn send<T: fmt::Debug + ZeroCopySend>(publisher: &Pub<T>, value: T, service:
 pub fn check_schema(who: &str, schema: u32) -> Option<String> {
     (schema != SCHEMA_VERSION)
         .then(|| format!("{who} speaks bus schema version {schema}, this build speaks version {SCHEMA_VERSION}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dead_launchers_files_go_from_both_directories_and_nothing_else_does() {
+        let dead = format!("lsmdp_{}_t", 4_000_000_000 + std::process::id() % 100_000);
+        let live = format!("lsmdp_{}_t", std::process::id());
+        let [services, nodes] = iceoryx2_dirs();
+        let node_dir = nodes.join(format!("{dead}-node"));
+        std::fs::create_dir_all(&services).unwrap();
+        std::fs::create_dir_all(&node_dir).unwrap();
+        let hash = "0123456789abcdef0123";
+        let theirs = [
+            std::path::PathBuf::from(format!("/dev/shm/{dead}.{hash}.service")),
+            services.join(format!("{dead}.{hash}.service")),
+            nodes.join(format!("{dead}.{hash}.node_monitor_owner_lock")),
+            node_dir.join(format!("{dead}.node.details")),
+        ];
+        let kept = [
+            std::path::PathBuf::from(format!("/dev/shm/{live}.{hash}.service")),
+            std::path::PathBuf::from(format!("/dev/shm/{dead}_notours")),
+            services.join(format!("x{dead}.{hash}.service")),
+        ];
+        for f in theirs.iter().chain(&kept) {
+            std::fs::write(f, b"x").unwrap();
+        }
+        assert!(Bus::reclaim_dead_runs() >= theirs.len());
+        for f in &theirs {
+            assert!(!f.exists(), "{} is still there", f.display());
+        }
+        assert!(!node_dir.exists(), "the emptied node folder is still there");
+        for f in &kept {
+            assert!(f.exists(), "{} was removed", f.display());
+            std::fs::remove_file(f).unwrap();
+        }
+    }
 }

@@ -325,7 +325,15 @@ fn drive(
     for k in clients..clients + args.rogue {
         let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
         command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
-        command.args(["--prefix", prefix, "--client", &k.to_string(), "--rogue", "--batches", "1000000"]);
+        command.args([
+            "--prefix",
+            prefix,
+            "--client",
+            &k.to_string(),
+            "--rogue",
+            "--batches",
+            "1000000",
+        ]);
         if let Some(layout) = &args.layout.layout {
             command.arg("--layout").arg(layout);
         }

@@ -360,15 +360,34 @@ fn what_a_killed_launcher_leaves_is_removed_by_clean_and_its_processes_end() {
         .map(|&(role, robot)| watcher.pid_of(role, robot, LONG))
         .collect();
     watcher.until_tick(5, LONG);
+    // The run's shared memory is open to this user only.
+    let files = bus_schemas::run_files(&prefix);
+    assert!(files.len() > 20, "{} files of the run", files.len());
+    for f in &files {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(f).map_or(0, |m| m.permissions().mode());
+        assert_eq!(mode & 0o077, 0, "{} is mode {mode:o}", f.display());
+    }
     kill(child.id(), "-9");
     let _ = child.wait();
     drop(watcher);
+    // Anything named for the run, in /dev/shm or anywhere under iceoryx2's directory.
     let run_files = || {
-        std::fs::read_dir("/dev/shm")
-            .unwrap()
-            .flatten()
-            .filter(|e| e.file_name().to_string_lossy().starts_with(&format!("{prefix}.")))
-            .count()
+        let mut named = Vec::new();
+        let mut dirs = vec![
+            std::path::PathBuf::from("/dev/shm"),
+            std::path::PathBuf::from("/tmp/iceoryx2"),
+        ];
+        while let Some(dir) = dirs.pop() {
+            for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+                if e.file_type().is_ok_and(|t| t.is_dir()) {
+                    dirs.push(e.path());
+                } else if e.file_name().to_string_lossy().starts_with(&format!("{prefix}.")) {
+                    named.push(e.path());
+                }
+            }
+        }
+        named
     };
     // Its processes follow it (they watch their launcher) ...
     let started = Instant::now();
@@ -382,5 +401,10 @@ fn what_a_killed_launcher_leaves_is_removed_by_clean_and_its_processes_end() {
     // ... and `lsmdp clean` removes what is left of the run.
     let o = lsmdp(&["clean", &prefix]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(run_files(), 0, "{}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(
+        run_files(),
+        Vec::<std::path::PathBuf>::new(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
 }

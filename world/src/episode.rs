@@ -74,7 +74,10 @@ impl Episode {
 #[serde(deny_unknown_fields)]
 pub struct EpisodeArgs {
     /// A paper scenario, 1..180 [default: 77].
-    #[cfg_attr(feature = "cli", arg(long, conflicts_with = "scenario_file", allow_negative_numbers = true))]
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, conflicts_with = "scenario_file", allow_negative_numbers = true)
+    )]
     pub scenario: Option<i64>,
     /// A scenario file instead (see scenarios/examples/).
     #[cfg_attr(feature = "cli", arg(long, value_name = "FILE"))]

@@ -12,8 +12,8 @@ use bus_schemas::{
 use clap::Parser;
 use solver::queue::FairQueue;
 use solver::{
-    Backend, BackendChoice, BackendOptions, DeviceBudget, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId,
-    open_backend,
+    Backend, BackendChoice, BackendOptions, DeviceBudget, Opponent, SolveError, SolveRequest, SolveResult, Solver,
+    TableId, open_backend,
 };
 use world::Layout;
 

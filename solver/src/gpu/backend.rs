@@ -15,11 +15,11 @@ use wgpu::util::DeviceExt;
 use world::Layout;
 
 use super::{DYNAMICS_WGSL, Gpu, GpuError, dispatch_size, neighbour_table};
-use crate::select::DeviceBudget;
 use crate::backend::{Backend, SolveError, SolveStats, cold_start, evaluations_between_sweeps, mib, over_memory_limit};
 use crate::bellman::{Model, UNIFORM, mix};
 use crate::request::{Opponent, SolveRequest, TableId};
 use crate::reward::{BETA, GAMMA};
+use crate::select::DeviceBudget;
 
 const VI_WGSL: &str = include_str!("vi.wgsl");
 
