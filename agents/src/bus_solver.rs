@@ -67,11 +67,12 @@ impl<'a> BusSolver<'a> {
             .loan_slice_uninit(batch.len())
             .map_err(|e| unavailable(&e))?;
         let pending = request.write_from_slice(batch).send().map_err(|e| unavailable(&e))?;
+        self.bus.wake();
         if pending.number_of_server_connections() == 0 {
             return Ok(Answer::NotDelivered);
         }
         let sent = Instant::now();
-        while self.bus.wait(Duration::from_millis(1)) {
+        while self.bus.wait(bus_schemas::FALLBACK_POLL) {
             // Checked before receiving: a server answers, then lets go of the
             // request, so an answer may be waiting once it has let go.
             let gone = !pending.is_connected();
@@ -146,7 +147,7 @@ impl SolveService for BusSolver<'_> {
                         Duration::from_millis(200)
                     }
                 };
-                if !self.bus.wait(pause) {
+                if !self.bus.sleep(pause) {
                     return Err(SolveError::Unavailable("terminated by signal".into()));
                 }
             };

@@ -70,7 +70,27 @@ pub struct Bus {
     launcher: Option<u32>,
     /// The run's token from that launcher: only commands carrying it are obeyed.
     token: Option<u64>,
+    /// This process's ends of the run's wake-up event (see [`Bus::wait`]).
+    wake: Wake,
 }
+
+/// The ends of the run's wake-up event: every send notifies it, every wait
+/// waits on it, so a process looks at its ports when something was sent
+/// instead of polling them.
+struct Wake {
+    listener: iceoryx2::port::listener::Listener<Ipc>,
+    notifier: iceoryx2::port::notifier::Notifier<Ipc>,
+}
+
+/// The run's wake-up event service: one for the whole run, every process a
+/// listener and a notifier (a load test has up to 24 clients and 4 rogues).
+const WAKE: &str = "lsmdp/control/wake";
+
+/// How long a wait lasts at most when nothing wakes it: what a process that
+/// does not notify (a test's rogue publisher, a history handed to a late
+/// joiner) may wait to be seen, and how late a signal or a dead launcher
+/// is noticed.
+pub const FALLBACK_POLL: Duration = Duration::from_millis(50);
 
 /// The environment variable in which a launcher (`lsmdp run`, `lsmdp
 /// loadtest`) gives the processes it starts its pid: they end with it.
@@ -247,6 +267,7 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| fail("cannot join the bus")(&e))?;
+        let wake = Wake::open(&node)?;
         keep_to_owner(prefix);
         let parent = std::os::unix::process::parent_id();
         let launcher = std::env::var(LAUNCHER_PID)
@@ -259,7 +280,13 @@ impl Bus {
             prefix: prefix.to_string(),
             launcher,
             token,
+            wake,
         })
+    }
+
+    /// Whether a launcher started this process (and ends it with STOP).
+    pub fn supervised(&self) -> bool {
+        self.launcher.is_some()
     }
 
     /// The run's prefix.
@@ -267,23 +294,78 @@ impl Bus {
         &self.prefix
     }
 
-    /// Sleeps for `timeout`; false once SIGINT, SIGTERM or SIGHUP has
-    /// arrived, or the launcher that started this process has died (no
-    /// process outlives its run). A launcher itself outlives its shell.
+    /// Waits until a process of the run sends something (any message, to
+    /// anyone: see [`Bus::send`]) or `timeout` passes, whichever comes
+    /// first; false once SIGINT, SIGTERM or SIGHUP has arrived, or the
+    /// launcher that started this process has died (no process outlives its
+    /// run). A launcher itself outlives its shell.
     pub fn wait(&self, timeout: Duration) -> bool {
+        let woken = match timeout.is_zero() {
+            true => self.wake.listener.try_wait(|_| {}),
+            false => self.wake.listener.timed_wait(|_| {}, timeout),
+        };
+        if woken.is_err() {
+            std::thread::sleep(timeout); // no event: the wait is a poll
+        }
+        self.running()
+    }
+
+    /// Sleeps for `timeout` whatever is sent (a pause a solver asked for);
+    /// false as [`Bus::wait`] is.
+    pub fn sleep(&self, timeout: Duration) -> bool {
         std::thread::sleep(timeout);
+        self.running()
+    }
+
+    /// Whether no termination signal has come and the launcher lives.
+    fn running(&self) -> bool {
         !termination_requested()
             && self
                 .launcher
                 .is_none_or(|pid| std::os::unix::process::parent_id() == pid)
     }
 
-    /// Removes what iceoryx2 keeps of a finished run's bus, in `/dev/shm`
-    /// and in its own directory: the files it made for that prefix, owned
-    /// by this user, and no other (and a node folder left empty). Call it
-    /// once no process of the run is left, with no `Bus` of that prefix
-    /// open. Returns how many files went.
+    /// Wakes every process of the run waiting in [`Bus::wait`], after
+    /// something was sent that does not go through [`Bus::send`] (a solve
+    /// request, an answer). A notification that cannot be delivered (a
+    /// process gone) is no error: waits end on their timeout anyway.
+    pub fn wake(&self) {
+        let _ = self.wake.notifier.notify();
+    }
+
+    /// Publishes one value by copy, and wakes the run.
+    pub fn send<T: fmt::Debug + ZeroCopySend>(
+        &self,
+        publisher: &Pub<T>,
+        value: T,
+        service: &str,
+    ) -> Result<(), BusError> {
+        publisher
+            .send_copy(value)
+            .map_err(|e| fail(&format!("cannot send on {service}"))(&e))?;
+        self.wake();
+        Ok(())
+    }
+
+    /// Removes the shared memory in `/dev/shm` of a finished run's bus: the
+    /// files iceoryx2 made for that prefix, owned by this user, and no
+    /// other. Call it once the run's own processes are gone (iceoryx2 removes
+    /// what live processes keep in its directory as they leave). Returns how
+    /// many files went.
     pub fn remove_leftovers(prefix: &str) -> usize {
+        let shm = std::path::Path::new("/dev/shm");
+        run_files(prefix)
+            .into_iter()
+            .filter(|f| f.starts_with(shm))
+            .map(|f| usize::from(std::fs::remove_file(f).is_ok()))
+            .sum()
+    }
+
+    /// Removes everything of a run none of whose processes lives (its
+    /// launcher was SIGKILLed): its shared memory and what iceoryx2 keeps
+    /// of its services and nodes in its own directory, with the node
+    /// folders that leaves empty. Returns how many files went.
+    pub fn remove_dead_run(prefix: &str) -> usize {
         let mut removed = 0;
         for file in run_files(prefix) {
             removed += usize::from(std::fs::remove_file(&file).is_ok());
@@ -317,7 +399,7 @@ impl Bus {
         let mut dead: Vec<&str> = names.iter().filter_map(|n| n.split('.').next()).collect();
         dead.sort();
         dead.dedup();
-        dead.iter().map(|p| Bus::remove_leftovers(p)).sum()
+        dead.iter().map(|p| Bus::remove_dead_run(p)).sum()
     }
 
     /// Whether to obey `command`: this schema, and from this process's own
@@ -519,6 +601,7 @@ impl Bus {
             .client_builder()
             .initial_max_slice_len(MAX_BATCH)
             .create()
+            .inspect(|_| self.wake()) // the solver connects to it on waking
             .map_err(|e| fail("cannot create a solver client")(&e))
     }
 
@@ -553,6 +636,7 @@ impl Bus {
         self.table_service()?
             .client_builder()
             .create()
+            .inspect(|_| self.wake()) // the solver connects to it on waking
             .map_err(|e| fail("cannot create a table client")(&e))
     }
 
@@ -582,7 +666,7 @@ impl Bus {
             pid: std::process::id(),
         };
         let publisher = self.hello_publisher()?;
-        send(&publisher, hello, "lsmdp/control/hello")?;
+        self.send(&publisher, hello, "lsmdp/control/hello")?;
         Ok(publisher)
     }
 }
@@ -595,12 +679,28 @@ pub fn deliver_history<T: fmt::Debug + ZeroCopySend>(publisher: &Pub<T>) {
     let _ = publisher.update_connections();
 }
 
-/// Publishes one value by copy.
-pub fn send<T: fmt::Debug + ZeroCopySend>(publisher: &Pub<T>, value: T, service: &str) -> Result<(), BusError> {
-    publisher
-        .send_copy(value)
-        .map(|_| ())
-        .map_err(|e| fail(&format!("cannot send on {service}"))(&e))
+impl Wake {
+    fn open(node: &Node<Ipc>) -> Result<Wake, BusError> {
+        let name = ServiceName::new(WAKE).map_err(|e| fail(WAKE)(&e))?;
+        let service = node
+            .service_builder(&name)
+            .event()
+            .max_listeners(64)
+            .max_notifiers(64)
+            .max_nodes(64)
+            .open_or_create()
+            .map_err(|e| fail(&format!("cannot open service {WAKE}"))(&e))?;
+        Ok(Wake {
+            listener: service
+                .listener_builder()
+                .create()
+                .map_err(|e| fail(&format!("cannot listen on {WAKE}"))(&e))?,
+            notifier: service
+                .notifier_builder()
+                .create()
+                .map_err(|e| fail(&format!("cannot notify on {WAKE}"))(&e))?,
+        })
+    }
 }
 
 /// The refusal of a process that speaks another schema, or `None` if it is ours.

@@ -1,5 +1,6 @@
 //! `lsmdp clean`: removes the shared memory that runs killed with SIGKILL
-//! left in `/dev/shm`, exactly their own files (see `Bus::remove_leftovers`).
+//! left in `/dev/shm` and in iceoryx2's directory, exactly their own files
+//! (see `Bus::remove_dead_run`).
 
 use std::process::ExitCode;
 
@@ -31,7 +32,7 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
         if others > 0 {
             return Err(Failed(format!("run {prefix} has {others} live processes; not cleaning it")).into());
         }
-        let removed = Bus::remove_leftovers(prefix);
+        let removed = Bus::remove_dead_run(prefix);
         emit(&format!("lsmdp clean: removed {removed} files of run {prefix}\n"))?;
     }
     Ok(ExitCode::SUCCESS)

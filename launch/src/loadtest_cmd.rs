@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use agents::args::PlannerArgs;
 use anyhow::Context;
-use bus_schemas::{Bus, Command, Role, SolverStatsMsg, Sub, send};
+use bus_schemas::{Bus, Command, Role, SolverStatsMsg, Sub};
 use serde::Deserialize;
 use solver::BackendChoice;
 
@@ -210,7 +210,7 @@ fn one_test(args: &LoadtestArgs, clients: u32, levels: &[u8]) -> anyhow::Result<
     );
     if let Some(solver) = &mut own {
         let commands = bus.command_publisher()?;
-        let _ = send(
+        let _ = bus.send(
             &commands,
             Command::new(Command::STOP, solver.token),
             "lsmdp/control/command",
@@ -352,7 +352,7 @@ fn drive(
     let mut shown = Instant::now();
     let mut reports = Vec::new();
     while children.iter().any(|c| c.2.is_some()) {
-        if !bus.wait(Duration::from_millis(20)) {
+        if !bus.wait(bus_schemas::FALLBACK_POLL) {
             for (_, _, child) in &mut children {
                 if let Some(c) = child {
                     let _ = c.kill();

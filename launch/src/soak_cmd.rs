@@ -117,9 +117,12 @@ pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
                 (true, false) => "completed, record differs".to_string(),
                 _ => "did not complete".to_string(),
             },
-            report
-                .recovery_ms
-                .map_or(String::new(), |ms| format!(", recovered in {ms:.0} ms"))
+            match report.recovery_ms {
+                Some(ms) => format!(", recovered in {ms:.0} ms"),
+                // The kill, on its way, came after the world's last tick: nothing was left to do.
+                None if report.at_tick >= episode.ticks => ", killed after the last tick".to_string(),
+                None => String::new(),
+            }
         ))?;
         runs.push(report);
     }
@@ -198,14 +201,8 @@ fn one_episode(
     let mut killed: Option<(Instant, u32)> = None;
     let mut replaced = false;
     let status = loop {
-        if let Some(status) = child.try_wait()? {
-            break Some(status);
-        }
-        if started.elapsed() > STALL || !bus.wait(Duration::from_millis(1)) {
-            let _ = child.kill();
-            let _ = child.wait();
-            break None;
-        }
+        // An exit is acted on after what the run sent before it is read.
+        let exited = child.try_wait()?;
         while let Some(h) = hello.receive()? {
             if h.role == role as u32 && (role != Role::Agent || h.robot == robot) {
                 replaced |= pid.is_some_and(|p| p != h.pid);
@@ -221,6 +218,14 @@ fn one_episode(
                 report.recovery_ms = Some(at.elapsed().as_secs_f64() * 1e3);
             }
             seen = seen.max(s.tick);
+        }
+        if let Some(status) = exited {
+            break Some(status);
+        }
+        if started.elapsed() > STALL || !bus.wait(bus_schemas::FALLBACK_POLL) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
         }
         if let (None, Some(p)) = (killed, pid)
             && seen >= tick

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow, bail};
 use bus_schemas::{Bus, Command as BusCommand, HELLO_MAGIC, Role, Sub, Telemetry, WorldState};
-use bus_schemas::{Hello, check_schema, send};
+use bus_schemas::{Hello, check_schema};
 use world::entity::ROBOT_NAMES;
 
 use crate::cli::emit;
@@ -73,6 +73,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
     };
     let commands = Orders {
+        bus: &bus,
         publisher: bus.command_publisher()?,
         token: bus_schemas::new_run_token(),
     };
@@ -109,7 +110,8 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
     let _ = commands.send(BusCommand::STOP);
     stop_all(&mut managed);
     bus.cleanup_dead_nodes();
-    drop((ears, commands, bus));
+    drop((ears, commands));
+    drop(bus);
     Bus::remove_leftovers(&prefix);
     result
 }
@@ -155,7 +157,7 @@ fn supervise(
     commands.send(BusCommand::START)?;
     let mut progress = Progress::default();
     loop {
-        if !bus.wait(Duration::from_millis(10)) {
+        if !bus.wait(bus_schemas::FALLBACK_POLL) {
             console.say("lsmdp run: interrupted; stopping every process\n")?;
             return Ok(Ending::Interrupted);
         }
@@ -220,16 +222,17 @@ fn supervise(
 
 /// The launcher's commands to its run, carrying the run's token: the
 /// processes it started obey no one else's.
-struct Orders {
+struct Orders<'a> {
+    bus: &'a Bus,
     publisher: bus_schemas::Pub<BusCommand>,
     token: u64,
 }
 
-impl Orders {
+impl Orders<'_> {
     /// Sends `command` to every process of the run.
     fn send(&self, command: u32) -> anyhow::Result<()> {
         let message = BusCommand::new(command, self.token);
-        Ok(send(&self.publisher, message, "lsmdp/control/command")?)
+        Ok(self.bus.send(&self.publisher, message, "lsmdp/control/command")?)
     }
 }
 
@@ -449,7 +452,7 @@ pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, star
                 log.display()
             );
         }
-        if !bus.wait(Duration::from_millis(5)) {
+        if !bus.wait(bus_schemas::FALLBACK_POLL) {
             let _ = child.kill();
             bail!("interrupted while starting {name}");
         }

@@ -4,7 +4,6 @@ use std::time::Duration;
 
 use bus_schemas::{
     ActionMsg, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, TableRequest,
-    send,
 };
 use lsmdp_tests::*;
 
@@ -141,8 +140,12 @@ fn invalid_messages_are_rejected_and_never_applied() {
         mut watcher,
         child,
         ..
-    } = start_run("rogue", &["--levels", "1,0", "--ticks", "30"]);
-    watcher.pid_of(Role::World, 0, LONG);
+    } = start_run("rogue", &["--levels", "1,0", "--ticks", "1500"]);
+    let world = watcher.pid_of(Role::World, 0, LONG);
+    // Clients made before the ticks they wait through: the solver has
+    // connected to them by the time they send (a raw client does not resend).
+    let client = watcher.bus.solve_client().unwrap();
+    let rogue_client = watcher.bus.solve_client().unwrap();
     watcher.until_tick(2, LONG);
     let rogue = watcher.bus.action_publisher(0).unwrap();
     let tick = watcher.tick;
@@ -167,10 +170,11 @@ fn invalid_messages_are_rejected_and_never_applied() {
         },
     ];
     for m in bad {
-        send(&rogue, m, "rogue").unwrap();
+        watcher.bus.send(&rogue, m, "rogue").unwrap();
     }
+    // The world paused while the solver is tried: the run cannot end meanwhile.
+    kill(world, "-STOP");
     // A solve request naming a table that does not exist.
-    let client = watcher.bus.solve_client().unwrap();
     let mut request = SolveRequestMsg {
         schema: SCHEMA_VERSION,
         robot: 0,
@@ -215,7 +219,6 @@ fn invalid_messages_are_rejected_and_never_applied() {
     // A long batch (64 plain solves of up to 10000 sweeps each) holds the
     // solver for a round at most (--round-budget-ms): a request sent after it
     // is answered while it still runs, and the rogue leaving drops it.
-    let rogue_client = watcher.bus.solve_client().unwrap();
     let mut long = vec![request; MAX_BATCH];
     for (k, m) in long.iter_mut().enumerate() {
         (m.tol, m.max_sweeps, m.mixture_len) = (0.0, 10_000, 0);
@@ -260,6 +263,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
         assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5, "{p:?}");
     }
     assert!(read(0xdead_beef).is_empty());
+    kill(world, "-CONT");
 
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", stdout(&o));
@@ -277,7 +281,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
         "{solver_log}"
     );
     // Nothing rogue was applied: the run is the undisturbed episode.
-    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "30"];
+    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "1500"];
     assert_same_as_play(&dir, &out, &play, "after rogue messages");
 }
 

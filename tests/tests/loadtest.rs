@@ -157,13 +157,12 @@ fn bad_load_test_input_gets_one_line() {
 fn the_tiny_world_load_test_answers_every_batch_run_after_run() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("tinyload");
-    // Many short tests in a row (the lone client that once stalled), a
-    // crowded one, and a long fixed count (reports far past a pipe's 64 KiB).
-    let runs: Vec<Vec<&str>> = std::iter::repeat_n(vec!["--clients", "1", "--duration", "1"], 6)
-        .chain([
-            vec!["--clients", "8", "--duration", "2"],
-            vec!["--clients", "1", "--requests", "10000"],
-        ])
+    // Twenty 5 s tests in a row with one client (the lone client that once
+    // stalled), five crowded ones, and a long fixed count (reports far past
+    // a pipe's 64 KiB).
+    let runs: Vec<Vec<&str>> = std::iter::repeat_n(vec!["--clients", "1", "--duration", "5"], 20)
+        .chain(std::iter::repeat_n(vec!["--clients", "8", "--duration", "5"], 5))
+        .chain([vec!["--clients", "1", "--requests", "10000"]])
         .collect();
     for (k, run) in runs.iter().enumerate() {
         let out = dir.join(format!("summary-{k}.json"));
@@ -176,7 +175,7 @@ fn the_tiny_world_load_test_answers_every_batch_run_after_run() {
         assert!(adds_up(e) && e["sent"].as_u64() > Some(0), "{run:?}: {e}");
         assert_eq!(e["sent"], e["answered"], "{run:?}: a batch went unanswered: {e}");
     }
-    assert_eq!(summary(&dir.join("summary-7.json"))["exchanges"]["answered"], 10000);
+    assert_eq!(summary(&dir.join("summary-25.json"))["exchanges"]["answered"], 10000);
 }
 
 #[test]

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    ActiveSolve, Bus, ClientId, Command, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg,
-    SolveResultMsg, SolverStatsMsg, send,
+    ActiveSolve, Bus, ClientId, Command, FALLBACK_POLL, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION,
+    SolveRequestMsg, SolveResultMsg, SolverStatsMsg,
 };
 use clap::Parser;
 use solver::queue::FairQueue;
@@ -100,7 +100,12 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut queue: FairQueue<ClientId, Waiting> = FairQueue::new(args.queue_capacity as usize);
     let mut counts = Counts::default();
     let budget = Duration::from_millis(args.round_budget_ms);
-    while bus.wait(Duration::from_millis(1)) {
+    // Paused solves waiting: go on at once; else wait for a request.
+    while bus.wait(if queue.is_empty() {
+        FALLBACK_POLL
+    } else {
+        Duration::ZERO
+    }) {
         while let Some(c) = commands.receive()? {
             if bus.obeys(&c) && c.command == Command::STOP {
                 eprintln!("lsmdp-solver: stop");
@@ -122,6 +127,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                     }
                 })
                 .send();
+            bus.wake();
         }
         // Everything that arrived joins the queue, or is told to come back.
         while let Some(active) = server.receive()? {
@@ -133,6 +139,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 counts.busy += 1;
                 let answers = vec![busy; waiting.answers.len().max(1)];
                 reply(waiting.active, &answers, &mut counts);
+                bus.wake();
             }
         }
         // Then a round of batches, one client at a time, solved together.
@@ -159,6 +166,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         if started.elapsed() > Duration::from_millis(100) {
             bus.cleanup_dead_nodes();
         }
+        // The answers go out here; the stats sent after them wake their clients.
         for waiting in round {
             let Some(answers) = waiting.answered() else {
                 // Paused: behind the other clients' batches, to go on next turn.
@@ -190,7 +198,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             abandoned: counts.abandoned,
             queued: queue.len() as u64,
         };
-        send(&stats_publisher, stats, "lsmdp/solver/stats")?;
+        bus.send(&stats_publisher, stats, "lsmdp/solver/stats")?;
     }
     eprintln!("lsmdp-solver: terminated by signal");
     Ok(())

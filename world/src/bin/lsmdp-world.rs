@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, deliver_history, send,
+    ActionMsg, Bus, Command, FALLBACK_POLL, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, deliver_history,
 };
 use clap::Parser;
 use world::record::{Belief, Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
@@ -114,7 +114,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             )
             .into());
         }
-        send(
+        bus.send(
             &states,
             WorldState::at(line.tick, episode.ticks, at(&world.state()), previous),
             "lsmdp/world/state",
@@ -142,7 +142,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     for tick in recorded.len() as u32..=episode.ticks {
         let done = tick == episode.ticks;
         let message = WorldState::at(tick, episode.ticks, layout.state_flat(&world.state()), previous);
-        send(&states, message, "lsmdp/world/state")?;
+        bus.send(&states, message, "lsmdp/world/state")?;
         let waiting = Waiting {
             tick,
             done,
@@ -190,7 +190,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
 
 /// Waits for the launcher's start; false on stop or a signal.
 fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error::Error>> {
-    while bus.wait(Duration::from_millis(1)) {
+    while bus.wait(FALLBACK_POLL) {
         while let Some(c) = inputs.commands.receive()? {
             if !bus.obeys(&c) {
                 continue;
@@ -251,13 +251,17 @@ fn collect(
             }
         }
         // Still waiting on a robot that has not answered in full, within its deadline.
-        let waiting = (0..2).any(|r| {
-            let answered = (done || actions[r].is_some()) && (!want_beliefs || beliefs[r].is_some());
-            !answered && !gone[r] && started.elapsed() < deadline[r]
-        });
-        if !waiting {
+        let left = (0..2)
+            .filter(|&r| {
+                let answered = (done || actions[r].is_some()) && (!want_beliefs || beliefs[r].is_some());
+                !answered && !gone[r]
+            })
+            .map(|r| deadline[r].saturating_sub(started.elapsed()))
+            .filter(|left| !left.is_zero())
+            .min();
+        let Some(left) = left else {
             return Ok(Some((actions, beliefs)));
-        }
+        };
         while let Some(c) = inputs.commands.receive()? {
             if !bus.obeys(&c) {
                 continue;
@@ -274,7 +278,7 @@ fn collect(
         }
         // A robot that (re)joined gets the history now, not at the next tick.
         deliver_history(states);
-        if !bus.wait(Duration::from_millis(1)) {
+        if !bus.wait(left.min(FALLBACK_POLL)) {
             return Ok(None);
         }
     }

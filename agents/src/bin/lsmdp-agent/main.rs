@@ -22,7 +22,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use agents::args::{AgentKind, PlannerArgs, PruneArgs};
-use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, send};
+use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState};
 use clap::Parser;
 use world::{Action, EpisodeArgs, Layout, State};
 
@@ -89,7 +89,8 @@ trait Driver {
 }
 
 /// The ports a robot speaks on.
-struct Ports {
+struct Ports<'a> {
+    bus: &'a Bus,
     me: usize,
     actions: Pub<ActionMsg>,
     telemetry: Pub<Telemetry>,
@@ -110,7 +111,7 @@ struct Answer {
 /// the tick after its record's last line, at most two behind a robot).
 const ANSWERS_KEPT: usize = 4;
 
-impl Ports {
+impl Ports<'_> {
     /// Plays `action` at `tick`.
     fn act(&self, tick: u32, action: Action) -> Result<(), Box<dyn Error>> {
         let msg = ActionMsg {
@@ -120,13 +121,13 @@ impl Ports {
             action: action as u32,
         };
         self.answer(tick).action = Some(msg);
-        Ok(send(&self.actions, msg, "action")?)
+        Ok(self.bus.send(&self.actions, msg, "action")?)
     }
 
     /// Publishes telemetry after `msg.tick`.
     fn send_telemetry(&self, msg: Telemetry) -> Result<(), Box<dyn Error>> {
         self.answer(msg.tick + 1).telemetry = Some(msg);
-        Ok(send(&self.telemetry, msg, "telemetry")?)
+        Ok(self.bus.send(&self.telemetry, msg, "telemetry")?)
     }
 
     /// The answer being made to the state of `tick`.
@@ -145,13 +146,14 @@ impl Ports {
         std::cell::RefMut::map(answers, |a| a.back_mut().expect("just pushed"))
     }
 
-    /// The latest tick this robot has acted at.
-    fn acted_until(&self) -> Option<u32> {
+    /// The latest tick this robot has answered (its action, or at the
+    /// episode's end only its last beliefs).
+    fn answered_until(&self) -> Option<u32> {
         self.answers
             .borrow()
             .iter()
             .rev()
-            .find(|a| a.action.is_some())
+            .find(|a| a.action.is_some() || a.telemetry.is_some())
             .map(|a| a.tick)
     }
 
@@ -161,10 +163,10 @@ impl Ports {
             return Ok(());
         };
         if let Some(t) = answer.telemetry {
-            send(&self.telemetry, t, "telemetry")?;
+            self.bus.send(&self.telemetry, t, "telemetry")?;
         }
         if let Some(a) = answer.action {
-            send(&self.actions, a, "action")?;
+            self.bus.send(&self.actions, a, "action")?;
         }
         Ok(())
     }
@@ -198,6 +200,7 @@ fn run(args: &Args) -> Result<(), Box<dyn Error>> {
     let states = bus.world_state_subscriber()?;
     let commands = bus.command_subscriber()?;
     let ports = Ports {
+        bus: &bus,
         me,
         actions: bus.action_publisher(me)?,
         telemetry: bus.telemetry_publisher(me)?,
@@ -261,7 +264,7 @@ fn follow(
     record: Option<&std::path::Path>,
 ) -> Result<(), Box<dyn Error>> {
     let mut joined = false;
-    while bus.wait(Duration::from_millis(1)) {
+    while bus.wait(bus_schemas::FALLBACK_POLL) {
         while let Some(c) = commands.receive()? {
             if bus.obeys(&c) && c.command == Command::STOP {
                 return Ok(());
@@ -298,14 +301,16 @@ fn follow(
         let count = pending.len();
         for (i, msg) in pending.into_iter().enumerate() {
             let latest = i + 1 == count;
-            if ports.acted_until().is_some_and(|t| msg.tick <= t) {
+            if ports.answered_until().is_some_and(|t| msg.tick <= t) {
                 // Asked again (a restarted world): the same answer again.
                 if latest {
                     ports.answer_again(msg.tick)?;
                 }
                 continue;
             }
-            if driver.take(&msg, latest, ports)? {
+            // Over: a robot a launcher started stays until its STOP, so a world
+            // killed before writing its last line and restarted is answered again.
+            if driver.take(&msg, latest, ports)? && !bus.supervised() {
                 return Ok(());
             }
         }
