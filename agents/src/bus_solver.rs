@@ -162,15 +162,16 @@ impl SolveService for BusSolver<'_> {
 const MAX_BAD_ANSWERS: u32 = 3;
 
 /// Why answers were not taken.
-enum Bad {
+pub enum Bad {
     /// The solver said no (an unknown table, out of memory): final.
     Refused(SolveError),
     /// The answers are not what was asked (a count, a table, numbers): asked again.
     Corrupt(SolveError),
 }
 
-/// The answers to `chunk`, checked: one per request, each what it asked for.
-fn check(chunk: &[SolveRequest], answers: &[SolveResultMsg]) -> Result<Vec<SolveResult>, Bad> {
+/// The answers to `chunk`, checked: one per request, each what it asked for
+/// (public for the fuzz targets in `fuzz/`).
+pub fn check(chunk: &[SolveRequest], answers: &[SolveResultMsg]) -> Result<Vec<SolveResult>, Bad> {
     if answers.len() != chunk.len() {
         return Err(Bad::Corrupt(SolveError::Invalid(format!(
             "the solver sent {} answers for a batch of {}",
@@ -198,7 +199,9 @@ fn check(chunk: &[SolveRequest], answers: &[SolveResultMsg]) -> Result<Vec<Solve
         .collect()
 }
 
-fn encode(r: &SolveRequest) -> Result<SolveRequestMsg, SolveError> {
+/// A request as the wire message the solver decodes (public for the fuzz
+/// targets in `fuzz/`, which decode it again).
+pub fn encode(r: &SolveRequest) -> Result<SolveRequestMsg, SolveError> {
     let parts = match &r.opponent {
         Opponent::Uniform => &[][..],
         Opponent::Mixture(parts) => parts.as_slice(),

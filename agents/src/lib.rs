@@ -9,6 +9,7 @@ pub mod bus_solver;
 pub mod hypothesis;
 pub mod plan;
 pub mod social;
+pub mod wire;
 
 pub use belief::{BeliefNode, Marginals};
 pub use hypothesis::Hypothesis;

@@ -8,6 +8,35 @@ use std::collections::BTreeMap;
 use agents::bus_solver::ExchangeCounts;
 use serde::{Deserialize, Serialize};
 
+/// A mix file.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Mix {
+    levels: Vec<toml::Spanned<i64>>,
+}
+
+/// The clients' levels, in turn, from mix-file text (`origin` names it in
+/// errors): how `lsmdp loadtest --mix` reads its file, here so the fuzz
+/// targets in `fuzz/` run the same code.
+pub fn parse_mix(text: &str, origin: &str) -> Result<Vec<u8>, world::InputError> {
+    let mix: Mix = toml::from_str(text).map_err(|e| world::InputError::from_toml(origin, text, &e))?;
+    if mix.levels.is_empty() {
+        return Err(world::InputError::at(
+            origin,
+            text,
+            None,
+            "`levels` needs at least one level",
+        ));
+    }
+    mix.levels
+        .iter()
+        .map(|l| {
+            world::episode::parse_level(&l.get_ref().to_string())
+                .map_err(|e| world::InputError::at(origin, text, Some(l.span().start), e))
+        })
+        .collect()
+}
+
 /// One client's run, as it reports it.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ClientReport {

@@ -12,7 +12,6 @@ use std::time::{Duration, Instant};
 use agents::args::PlannerArgs;
 use anyhow::Context;
 use bus_schemas::{Bus, Command, Role, SolverStatsMsg, Sub, send};
-use serde::Deserialize;
 use solver::BackendChoice;
 
 use crate::cli::{Failed, LayoutArg, emit};
@@ -63,13 +62,6 @@ fn parse_seconds(text: &str) -> Result<f64, String> {
     }
 }
 
-/// A mix file.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Mix {
-    levels: Vec<toml::Spanned<i64>>,
-}
-
 /// The clients' levels, in turn.
 fn mix_levels(path: Option<&Path>) -> anyhow::Result<Vec<u8>> {
     let Some(path) = path else {
@@ -77,17 +69,7 @@ fn mix_levels(path: Option<&Path>) -> anyhow::Result<Vec<u8>> {
     };
     let origin = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| world::InputError::unreadable(&origin, &e))?;
-    let mix: Mix = toml::from_str(&text).map_err(|e| world::InputError::from_toml(&origin, &text, &e))?;
-    if mix.levels.is_empty() {
-        return Err(world::InputError::at(&origin, &text, None, "`levels` needs at least one level").into());
-    }
-    mix.levels
-        .iter()
-        .map(|l| {
-            world::episode::parse_level(&l.get_ref().to_string())
-                .map_err(|e| world::InputError::at(&origin, &text, Some(l.span().start), e).into())
-        })
-        .collect()
+    Ok(crate::loadtest::parse_mix(&text, &origin)?)
 }
 
 pub(crate) fn run(args: LoadtestArgs) -> anyhow::Result<ExitCode> {

@@ -581,8 +581,9 @@ pub fn available_memory() -> Option<u64> {
     Some(kib << 10)
 }
 
-/// Checks a request against a layout's model and the tables a backend holds.
-pub(crate) fn check_request(r: &SolveRequest, model: &Model, held: impl Fn(TableId) -> bool) -> Result<(), SolveError> {
+/// Checks a request against a layout's model and the tables a backend holds
+/// (public for the fuzz targets in `fuzz/`).
+pub fn check_request(r: &SolveRequest, model: &Model, held: impl Fn(TableId) -> bool) -> Result<(), SolveError> {
     let bad = |m: String| Err(SolveError::Invalid(m));
     if r.robot > 1 {
         return bad(format!("robot {} is not 0 or 1", r.robot));

@@ -2,6 +2,8 @@
 
 use std::hash::Hasher;
 
+use bus_schemas::{MAX_MIXTURE, MAX_QUERY, SCHEMA_VERSION, SolveRequestMsg};
+
 /// A solved table's address: the content hash of the request that made it, so
 /// asking the same thing twice finds the same table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -115,4 +117,43 @@ impl Hasher for Fnv1a {
             self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
         }
     }
+}
+
+/// The wire requests as the library's, checked: how `lsmdp-solver` reads a
+/// batch off `lsmdp/solver/solve` (here, not in the binary, so the fuzz
+/// targets in `fuzz/` run the same code).
+pub fn decode(batch: &[SolveRequestMsg]) -> Result<Vec<SolveRequest>, String> {
+    batch
+        .iter()
+        .map(|m| {
+            if m.schema != SCHEMA_VERSION {
+                return Err(format!(
+                    "schema version {} (this solver speaks {SCHEMA_VERSION})",
+                    m.schema
+                ));
+            }
+            let (mixture, query) = (m.mixture_len as usize, m.query_len as usize);
+            if mixture > MAX_MIXTURE || query > MAX_QUERY || m.robot > 1 {
+                return Err(format!("robot {}, mixture of {mixture}, {query} query states", m.robot));
+            }
+            let opponent = match mixture {
+                0 => Opponent::Uniform,
+                n => Opponent::Mixture(
+                    (0..n)
+                        .map(|i| (m.mixture_weights[i], TableId(m.mixture_tables[i])))
+                        .collect(),
+                ),
+            };
+            Ok(SolveRequest {
+                robot: m.robot as u8,
+                reward: m.reward,
+                move_cost: m.move_cost,
+                opponent,
+                warm_start: (m.has_warm_start != 0).then_some(TableId(m.warm_start)),
+                tol: m.tol,
+                max_sweeps: m.max_sweeps,
+                query_states: m.query[..query].to_vec(),
+            })
+        })
+        .collect()
 }

@@ -4,7 +4,8 @@
 //! tables with their base rewards, and the scenario files that say who wants what.
 //!
 //! Every other crate asks this one how the world behaves; nothing here knows
-//! about planning, processes or the bus.
+//! about planning or processes, and only [`wire`] (the world process's checks
+//! of what it receives) about the bus.
 
 pub mod cell;
 pub mod distance;
@@ -17,6 +18,7 @@ pub mod layout;
 pub mod record;
 pub mod scenario;
 pub mod state;
+pub mod wire;
 
 pub use cell::{Action, Cell};
 pub use distance::DistanceTables;

@@ -6,15 +6,15 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    ActiveSolve, Bus, ClientId, Command, MAX_BATCH, MAX_MIXTURE, MAX_QUERY, Role, SCHEMA_VERSION, SolveRequestMsg,
-    SolveResultMsg, SolverStatsMsg, send,
+    ActiveSolve, Bus, ClientId, Command, MAX_BATCH, MAX_QUERY, Role, SCHEMA_VERSION, SolveResultMsg, SolverStatsMsg,
+    send,
 };
 use clap::Parser;
 use solver::gpu::DeviceBudget;
 use solver::queue::FairQueue;
+use solver::request::decode;
 use solver::{
-    Backend, BackendChoice, BackendOptions, Opponent, SolveError, SolveRequest, SolveResult, Solver, TableId,
-    open_backend,
+    Backend, BackendChoice, BackendOptions, SolveError, SolveRequest, SolveResult, Solver, TableId, open_backend,
 };
 use world::Layout;
 
@@ -236,43 +236,6 @@ fn serve_round(solver: &mut Solver<Box<dyn Backend>>, round: &[ActiveSolve]) -> 
                 eprintln!("lsmdp-solver: refused a malformed batch: {e}");
                 vec![refusal(&SolveError::Invalid(e)); active.payload().len()]
             }
-        })
-        .collect()
-}
-
-/// The wire requests as the library's, checked.
-fn decode(batch: &[SolveRequestMsg]) -> Result<Vec<SolveRequest>, String> {
-    batch
-        .iter()
-        .map(|m| {
-            if m.schema != SCHEMA_VERSION {
-                return Err(format!(
-                    "schema version {} (this solver speaks {SCHEMA_VERSION})",
-                    m.schema
-                ));
-            }
-            let (mixture, query) = (m.mixture_len as usize, m.query_len as usize);
-            if mixture > MAX_MIXTURE || query > MAX_QUERY || m.robot > 1 {
-                return Err(format!("robot {}, mixture of {mixture}, {query} query states", m.robot));
-            }
-            let opponent = match mixture {
-                0 => Opponent::Uniform,
-                n => Opponent::Mixture(
-                    (0..n)
-                        .map(|i| (m.mixture_weights[i], TableId(m.mixture_tables[i])))
-                        .collect(),
-                ),
-            };
-            Ok(SolveRequest {
-                robot: m.robot as u8,
-                reward: m.reward,
-                move_cost: m.move_cost,
-                opponent,
-                warm_start: (m.has_warm_start != 0).then_some(TableId(m.warm_start)),
-                tol: m.tol,
-                max_sweeps: m.max_sweeps,
-                query_states: m.query[..query].to_vec(),
-            })
         })
         .collect()
 }

@@ -12,11 +12,10 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use bus_schemas::{
-    ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, deliver_history, send,
-};
+use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, Sub, Telemetry, WorldState, deliver_history, send};
 use clap::Parser;
-use world::record::{Belief, Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
+use world::record::{Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
+use world::wire::{accepts_telemetry, belief, check_action};
 use world::{Action, Episode, EpisodeArgs, TickOutcome};
 
 /// The world of a run.
@@ -245,7 +244,7 @@ fn collect(
                 }
             }
             while let Some(t) = inputs.telemetry[r].receive()? {
-                if want_beliefs && t.schema == SCHEMA_VERSION && t.robot as usize == r && t.tick + 1 == tick {
+                if want_beliefs && accepts_telemetry(&t, r, tick) {
                     beliefs[r] = Some(*t);
                 }
             }
@@ -280,30 +279,6 @@ fn collect(
     }
 }
 
-/// An action message for robot `robot` at `tick`, or why it is refused.
-fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) -> Result<Action, String> {
-    if m.schema != SCHEMA_VERSION {
-        return Err(format!("bus schema {} (this world speaks {SCHEMA_VERSION})", m.schema));
-    }
-    if m.robot as usize != robot {
-        return Err(format!("it claims to be from robot {}", m.robot));
-    }
-    let action = u8::try_from(m.action)
-        .ok()
-        .and_then(Action::from_index)
-        .ok_or_else(|| format!("action {} is outside 0..4", m.action))?;
-    if m.tick < tick {
-        return Err(format!("tick {} is from the past (now {tick})", m.tick));
-    }
-    if m.tick > tick || done {
-        return Err(format!("tick {} is not the one being played ({tick})", m.tick));
-    }
-    if have {
-        return Err(format!("a second action for tick {tick}"));
-    }
-    Ok(action)
-}
-
 /// Each robot's deadline in ms.
 #[derive(Clone, Copy, Debug)]
 struct Deadlines([u64; 2]);
@@ -315,8 +290,4 @@ fn parse_deadlines(text: &str) -> Result<Deadlines, String> {
         Ok(&[yellow, red]) => Ok(Deadlines([yellow, red])),
         _ => Err(format!("expected MS or YELLOW_MS,RED_MS, got `{text}`")),
     }
-}
-
-fn belief(t: Telemetry) -> Option<Belief> {
-    (t.has_belief != 0).then(|| Belief::from_marginals(t.goals, t.interactions, t.held as usize))
 }

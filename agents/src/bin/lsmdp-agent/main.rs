@@ -22,9 +22,10 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use agents::args::{AgentKind, PlannerArgs, PruneArgs};
+use agents::wire::{last_actions, state_of};
 use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState, send};
 use clap::Parser;
-use world::{Action, EpisodeArgs, Layout, State};
+use world::{Action, EpisodeArgs};
 
 /// One robot of a run.
 #[derive(Parser)]
@@ -315,17 +316,4 @@ fn follow(
     }
     eprintln!("lsmdp-agent {}: terminated by signal", ports.me);
     Ok(())
-}
-
-/// The state a world message carries, checked against the layout.
-fn state_of(layout: &Layout, msg: &WorldState) -> Result<State, String> {
-    let xy = msg.state.map(i64::from);
-    layout
-        .state_from_xy([[xy[0], xy[1]], [xy[2], xy[3]], [xy[4], xy[5]], [xy[6], xy[7]]])
-        .map_err(|e| format!("the world sent an invalid state: {e}"))
-}
-
-/// The joint action that led to a world message's state.
-fn last_actions(msg: &WorldState) -> [Action; 2] {
-    msg.last_actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay))
 }

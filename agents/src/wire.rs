@@ -1,0 +1,22 @@
+//! What a robot takes from the world's state messages: the state and the
+//! joint action before it, checked. They live here rather than in
+//! `lsmdp-agent` so the fuzz targets (`fuzz/`) can call exactly the code the
+//! robots run.
+
+use bus_schemas::WorldState;
+use world::{Action, Layout, State};
+
+/// The state a world message carries, checked against the layout (a robot's
+/// check of what the world publishes).
+pub fn state_of(layout: &Layout, msg: &WorldState) -> Result<State, String> {
+    let xy = msg.state.map(i64::from);
+    layout
+        .state_from_xy([[xy[0], xy[1]], [xy[2], xy[3]], [xy[4], xy[5]], [xy[6], xy[7]]])
+        .map_err(|e| format!("the world sent an invalid state: {e}"))
+}
+
+/// The joint action that led to a world message's state (an action number
+/// outside 0..4 reads as a stay).
+pub fn last_actions(msg: &WorldState) -> [Action; 2] {
+    msg.last_actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay))
+}

@@ -1,0 +1,44 @@
+//! The small control messages: a `Hello` as the launcher reads it
+//! (`bus_schemas::Role::from_u32`, `bus_schemas::check_schema`) and a
+//! `Command`'s robot-gone numbers as the world reads them. A role is read
+//! only from its own number; a schema is refused exactly when it is not this
+//! build's, with a message that names both versions.
+
+#![no_main]
+
+use arbitrary::Unstructured;
+use bus_schemas::{Command, Role, SCHEMA_VERSION, check_schema};
+use libfuzzer_sys::fuzz_target;
+use lsmdp_fuzz::{command, hello};
+
+fuzz_target!(|data: &[u8]| {
+    let mut u = Unstructured::new(data);
+    let (Ok(h), Ok(c)) = (hello(&mut u), command(&mut u)) else {
+        return;
+    };
+    match Role::from_u32(h.role) {
+        Some(role) => assert_eq!(role as u32, h.role),
+        None => assert!(![1, 2, 3].contains(&h.role)),
+    }
+    match check_schema(&format!("agent (pid {})", h.pid), h.schema) {
+        None => assert_eq!(h.schema, SCHEMA_VERSION),
+        Some(refusal) => {
+            assert_ne!(h.schema, SCHEMA_VERSION);
+            assert!(refusal.contains(&h.schema.to_string()) && refusal.contains(&SCHEMA_VERSION.to_string()));
+        }
+    }
+    let fresh = Command::new(c.command, c.token);
+    assert_eq!(
+        (fresh.schema, fresh.command, fresh.token),
+        (SCHEMA_VERSION, c.command, c.token)
+    );
+    if matches!(c.command, Command::GONE_0 | Command::GONE_1) {
+        // The world's reading of a robot-gone command, and the launcher's making of one.
+        let robot = (c.command - Command::GONE_0) as usize;
+        assert_eq!(Command::gone(robot), c.command);
+    }
+    assert!(matches!(
+        Command::gone(h.robot as usize),
+        Command::GONE_0 | Command::GONE_1
+    ));
+});

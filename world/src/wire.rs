@@ -1,0 +1,84 @@
+//! What the world process takes from the bus messages it receives: each
+//! function turns a fixed-layout payload into a checked value. They live here
+//! rather than in `lsmdp-world` so the fuzz targets (`fuzz/`) can call exactly
+//! the code the process runs; the rest of this crate knows nothing of the bus.
+
+use bus_schemas::{ActionMsg, SCHEMA_VERSION, Telemetry};
+
+use crate::Action;
+use crate::record::Belief;
+
+/// An action message for robot `robot` at `tick`, or why it is refused (the
+/// world's check of what arrives on a robot's action service).
+pub fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) -> Result<Action, String> {
+    if m.schema != SCHEMA_VERSION {
+        return Err(format!("bus schema {} (this world speaks {SCHEMA_VERSION})", m.schema));
+    }
+    if m.robot as usize != robot {
+        return Err(format!("it claims to be from robot {}", m.robot));
+    }
+    let action = u8::try_from(m.action)
+        .ok()
+        .and_then(Action::from_index)
+        .ok_or_else(|| format!("action {} is outside 0..4", m.action))?;
+    if m.tick < tick {
+        return Err(format!("tick {} is from the past (now {tick})", m.tick));
+    }
+    if m.tick > tick || done {
+        return Err(format!("tick {} is not the one being played ({tick})", m.tick));
+    }
+    if have {
+        return Err(format!("a second action for tick {tick}"));
+    }
+    Ok(action)
+}
+
+/// Whether the world takes telemetry `t`, arriving on robot `robot`'s
+/// service while it plays `tick`, as that robot's belief after the tick before.
+pub fn accepts_telemetry(t: &Telemetry, robot: usize, tick: u32) -> bool {
+    // `checked_add`: a tick of u32::MAX is refused, not an overflow.
+    t.schema == SCHEMA_VERSION && t.robot as usize == robot && t.tick.checked_add(1) == Some(tick)
+}
+
+/// The belief a robot's telemetry carries, for the record, if it holds one.
+pub fn belief(t: Telemetry) -> Option<Belief> {
+    (t.has_belief != 0).then(|| Belief::from_marginals(t.goals, t.interactions, t.held as usize))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn telemetry(tick: u32) -> Telemetry {
+        Telemetry {
+            schema: SCHEMA_VERSION,
+            robot: 1,
+            tick,
+            kind: Telemetry::SOCIAL,
+            level: 1,
+            has_belief: 1,
+            held: 48,
+            solves_asked: 0,
+            solves_cached: 0,
+            reserved: 0,
+            goals: [0.5; 3],
+            interactions: [[1.0 / 6.0; 6]; 3],
+        }
+    }
+
+    #[test]
+    fn telemetry_of_the_tick_before_is_taken() {
+        assert!(accepts_telemetry(&telemetry(4), 1, 5));
+        assert!(!accepts_telemetry(&telemetry(5), 1, 5));
+        assert!(!accepts_telemetry(&telemetry(4), 0, 5));
+    }
+
+    /// The `telemetry` fuzz target's finding: `t.tick + 1` overflowed on a
+    /// message of tick u32::MAX, a panic of the world in debug builds (the
+    /// ones the tests run).
+    #[test]
+    fn telemetry_of_the_last_tick_number_is_refused_without_overflow() {
+        assert!(!accepts_telemetry(&telemetry(u32::MAX), 1, 0));
+        assert!(!accepts_telemetry(&telemetry(u32::MAX), 1, u32::MAX));
+    }
+}
