@@ -253,7 +253,8 @@ fn refusal(m: &SolveResultMsg) -> Option<SolveError> {
 
 /// An answer the solver gave (status OK), checked against its request.
 fn decode(request: &SolveRequest, m: &SolveResultMsg) -> Result<SolveResult, SolveError> {
-    let n = (m.query_len as usize).min(MAX_QUERY);
+    // A request has at most MAX_QUERY states, so an equal count is in bounds.
+    let n = m.query_len as usize;
     if n != request.query_states.len() {
         return Err(SolveError::Invalid(format!(
             "{n} answers for {} query states",
@@ -346,6 +347,18 @@ mod tests {
         let mut count = answer(&r);
         count.query_len = 2;
         assert!(corrupt(check(std::slice::from_ref(&r), &[count])));
+        // More than a message can hold is no match either, even for a full
+        // request (the count was once clamped to MAX_QUERY first).
+        let full = SolveRequest {
+            query_states: vec![7; MAX_QUERY],
+            ..r.clone()
+        };
+        let mut over = answer(&full);
+        (over.q, over.policy) = ([[1.0; 5]; MAX_QUERY], [[0.2; 5]; MAX_QUERY]);
+        over.query_len = MAX_QUERY as u32;
+        assert!(check(std::slice::from_ref(&full), &[over]).is_ok());
+        over.query_len = 7;
+        assert!(corrupt(check(std::slice::from_ref(&full), &[over])));
     }
 
     #[test]

@@ -196,7 +196,9 @@ impl LaunchFile {
             }
         };
         anchor(&mut file.episode.scenario_file);
-        anchor(&mut file.episode.layout);
+        if let Some(layout) = &mut file.episode.layout {
+            *layout = world::Layout::anchored(dir, layout);
+        }
         for p in &mut file.processes {
             anchor(&mut p.plan);
         }

@@ -63,6 +63,17 @@ impl Layout {
         Layout::from_toml(&text, &origin)
     }
 
+    /// Where a layout named in a file (a scenario, a launch file) in folder
+    /// `dir` is: the file beside it, or, when there is none, a built-in
+    /// name as it stands (`layout = "tiny"`), as `--layout` takes it.
+    pub fn anchored(dir: &Path, named: &Path) -> std::path::PathBuf {
+        let beside = dir.join(named);
+        match !beside.exists() && named.to_str().and_then(Layout::builtin).is_some() {
+            true => named.to_path_buf(),
+            false => beside,
+        }
+    }
+
     /// Parses layout TOML; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Layout, InputError> {
         let file: LayoutFile = toml::from_str(text).map_err(|e| InputError::from_toml(origin, text, &e))?;

@@ -329,7 +329,7 @@ impl Scenario {
         Ok(Scenario {
             name: file.name.unwrap_or_else(|| origin.to_string()),
             robots: [robot(0, &file.yellow)?, robot(1, &file.red)?],
-            layout: file.layout.map(|l| dir.join(l)),
+            layout: file.layout.map(|l| crate::Layout::anchored(dir, Path::new(&l))),
             horizon,
         })
     }

@@ -40,9 +40,27 @@ pub fn accepts_telemetry(t: &Telemetry, robot: usize, tick: u32) -> bool {
     t.schema == SCHEMA_VERSION && t.robot as usize == robot && t.tick.checked_add(1) == Some(tick)
 }
 
-/// The belief a robot's telemetry carries, for the record, if it holds one.
+/// The belief a robot's telemetry carries, for the record, if it holds one
+/// that a record can hold: a probability that is not a finite number (NaN
+/// would be written `null`, a line `--resume` could not read back) is said
+/// once on stderr and the belief left out.
 pub fn belief(t: Telemetry) -> Option<Belief> {
-    (t.has_belief != 0).then(|| Belief::from_marginals(t.goals, t.interactions, t.held as usize))
+    if t.has_belief == 0 {
+        return None;
+    }
+    if !t
+        .goals
+        .iter()
+        .chain(t.interactions.as_flattened())
+        .all(|p| p.is_finite())
+    {
+        eprintln!(
+            "lsmdp-world: robot {}'s belief after tick {} is not all finite numbers; recorded without it",
+            t.robot, t.tick
+        );
+        return None;
+    }
+    Some(Belief::from_marginals(t.goals, t.interactions, t.held as usize))
 }
 
 #[cfg(test)]
@@ -64,6 +82,17 @@ mod tests {
             goals: [0.5; 3],
             interactions: [[1.0 / 6.0; 6]; 3],
         }
+    }
+
+    #[test]
+    fn a_belief_that_is_not_all_finite_is_left_out_of_the_record() {
+        assert!(belief(telemetry(4)).is_some());
+        let mut t = telemetry(4);
+        t.interactions[2][3] = f64::NAN;
+        assert!(belief(t).is_none());
+        t = telemetry(4);
+        t.goals[0] = f64::INFINITY;
+        assert!(belief(t).is_none());
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! Layout files: the shipped worlds, and one clear error per kind of bad file.
 
+use std::path::Path;
+
 use world::{DistanceTables, Goal, Layout};
 
 #[test]
@@ -135,4 +137,13 @@ fn missing_file_names_it() {
         .unwrap_err()
         .to_string();
     assert!(err.starts_with("no/such/layout.toml: cannot read:"), "{err}");
+}
+
+#[test]
+fn a_layout_named_in_a_file_is_the_file_beside_it_or_else_a_built_in_name() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/layouts");
+    assert_eq!(Layout::anchored(&dir, Path::new("tiny")), Path::new("tiny"));
+    assert_eq!(Layout::anchored(&dir, Path::new("tiny.toml")), dir.join("tiny.toml"));
+    assert_eq!(Layout::anchored(&dir, Path::new("nowhere")), dir.join("nowhere"));
+    assert!(Layout::load(&Layout::anchored(&dir, Path::new("tiny"))).is_ok());
 }
