@@ -155,8 +155,9 @@ fn file_prefix(prefix: &str) -> String {
 }
 
 /// The endings of the files iceoryx2 makes (its default configuration).
-const FILE_SUFFIXES: [&str; 13] = [
+const FILE_SUFFIXES: [&str; 14] = [
     ".data",
+    ".event_mgmt",
     ".service",
     ".dynamic",
     ".connection",
@@ -172,14 +173,20 @@ const FILE_SUFFIXES: [&str; 13] = [
 ];
 
 /// The endings of the files iceoryx2 keeps in its own directory for a node
-/// (beside some of [`FILE_SUFFIXES`]).
-const NODE_FILE_SUFFIXES: [&str; 2] = [".node_monitor_context", ".node_monitor_owner_lock"];
+/// or an event (beside some of [`FILE_SUFFIXES`]): node monitors, and the
+/// sockets of event services, in its root.
+const NODE_FILE_SUFFIXES: [&str; 3] = [".node_monitor_context", ".node_monitor_owner_lock", ".event"];
 
-/// iceoryx2's own directory (its default configuration): services and nodes.
-fn iceoryx2_dirs() -> [std::path::PathBuf; 2] {
+/// iceoryx2's own directory (its default configuration): services, nodes,
+/// and its root (event sockets).
+fn iceoryx2_dirs() -> [std::path::PathBuf; 3] {
     let config = Config::default();
     let path = |p: iceoryx2::prelude::Path| std::path::PathBuf::from(p.to_string());
-    [path(config.global.service_dir()), path(config.global.node_dir())]
+    [
+        path(config.global.service_dir()),
+        path(config.global.node_dir()),
+        path(*config.global.root_path()),
+    ]
 }
 
 /// Whether `name`, in iceoryx2's directory, is a file it keeps for the run
@@ -192,13 +199,13 @@ fn is_run_record(name: &str, prefix: &str) -> bool {
             .any(|s| name.ends_with(s))
 }
 
-/// Whether the entry is a plain file of this user's.
+/// Whether the entry is a file (or a socket) of this user's, not a folder.
 fn owned_file(entry: &std::fs::DirEntry) -> bool {
     use std::os::unix::fs::MetadataExt;
     let me = std::fs::metadata("/proc/self").map(|m| m.uid());
     entry
         .metadata()
-        .is_ok_and(|m| m.is_file() && me.is_ok_and(|me| m.uid() == me))
+        .is_ok_and(|m| !m.is_dir() && me.is_ok_and(|me| m.uid() == me))
 }
 
 /// This user's files of the run with `prefix`: its shared memory in
@@ -210,10 +217,12 @@ pub fn run_files(prefix: &str) -> Vec<std::path::PathBuf> {
         .filter(|e| owned_file(e) && is_run_file(&e.file_name().to_string_lossy(), prefix))
         .map(|e| e.path())
         .collect();
-    for dir in iceoryx2_dirs() {
+    let [services, nodes, root] = iceoryx2_dirs();
+    for dir in [services, nodes.clone(), root] {
         for e in entries(&dir) {
             let inner: Vec<std::fs::DirEntry> = match e.file_type() {
-                Ok(t) if t.is_dir() => entries(&e.path()).collect(),
+                // A node's folder: one level down, in the nodes folder only.
+                Ok(t) if t.is_dir() && dir == nodes => entries(&e.path()).collect(),
                 _ => vec![e],
             };
             files.extend(
@@ -369,8 +378,10 @@ impl Bus {
         let mut removed = 0;
         for file in run_files(prefix) {
             removed += usize::from(std::fs::remove_file(&file).is_ok());
-            if let Some(dir) = file.parent().filter(|d| !iceoryx2_dirs().iter().any(|top| top == d)) {
-                let _ = std::fs::remove_dir(dir); // only if that left it empty
+            // A node's folder, once that left it empty (and no other folder).
+            let nodes = &iceoryx2_dirs()[1];
+            if let Some(dir) = file.parent().filter(|d| d.parent() == Some(nodes.as_path())) {
+                let _ = std::fs::remove_dir(dir);
             }
         }
         removed
@@ -717,7 +728,7 @@ mod tests {
     fn a_dead_launchers_files_go_from_both_directories_and_nothing_else_does() {
         let dead = format!("lsmdp_{}_t", 4_000_000_000 + std::process::id() % 100_000);
         let live = format!("lsmdp_{}_t", std::process::id());
-        let [services, nodes] = iceoryx2_dirs();
+        let [services, nodes, _] = iceoryx2_dirs();
         let node_dir = nodes.join(format!("{dead}-node"));
         std::fs::create_dir_all(&services).unwrap();
         std::fs::create_dir_all(&node_dir).unwrap();

@@ -25,6 +25,8 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     for prefix in &args.prefixes {
+        // Counted from what was there: joining the bus to look makes files of its own.
+        let before = bus_schemas::run_files(prefix);
         let bus = Bus::join(prefix, "clean")?;
         bus.cleanup_dead_nodes();
         let others = bus.live_nodes().len().saturating_sub(1);
@@ -32,7 +34,8 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
         if others > 0 {
             return Err(Failed(format!("run {prefix} has {others} live processes; not cleaning it")).into());
         }
-        let removed = Bus::remove_dead_run(prefix);
+        Bus::remove_dead_run(prefix);
+        let removed = before.iter().filter(|f| !f.exists()).count();
         emit(&format!("lsmdp clean: removed {removed} files of run {prefix}\n"))?;
     }
     Ok(ExitCode::SUCCESS)

@@ -276,23 +276,12 @@ fn drive(
     let mut children = Vec::new();
     for k in 0..clients {
         let level = levels[k as usize % levels.len()];
-        let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
-        command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
-        command.args([
-            "--prefix",
-            prefix,
-            "--client",
-            &k.to_string(),
-            "--level",
-            &level.to_string(),
-        ]);
+        let mut command = client_command(args, bin_dir, prefix, k);
+        command.args(["--level", &level.to_string()]);
         match args.requests {
             Some(n) => command.args(["--batches", &n.to_string()]),
             None => command.args(["--duration-ms", &((args.duration * 1e3) as u64).to_string()]),
         };
-        if let Some(layout) = &args.layout.layout {
-            command.arg("--layout").arg(layout);
-        }
         let child = command
             .stdin(Stdio::null())
             // The report goes to a file, not a pipe: a pipe read only after the
@@ -305,20 +294,8 @@ fn drive(
     }
     let mut rogues = Vec::new();
     for k in clients..clients + args.rogue {
-        let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
-        command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
-        command.args([
-            "--prefix",
-            prefix,
-            "--client",
-            &k.to_string(),
-            "--rogue",
-            "--batches",
-            "1000000",
-        ]);
-        if let Some(layout) = &args.layout.layout {
-            command.arg("--layout").arg(layout);
-        }
+        let mut command = client_command(args, bin_dir, prefix, k);
+        command.args(["--rogue", "--batches", "1000000"]);
         let rogue = command
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -407,6 +384,18 @@ fn drive(
         args.rogue,
         solver,
     ))
+}
+
+/// An `lsmdp-loadclient` numbered `k` on `prefix`, on the test's layout,
+/// ending with this process.
+fn client_command(args: &LoadtestArgs, bin_dir: &Path, prefix: &str, k: u32) -> Process {
+    let mut command = Process::new(bin_dir.join("lsmdp-loadclient"));
+    command.env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
+    command.args(["--prefix", prefix, "--client", &k.to_string()]);
+    if let Some(layout) = &args.layout.layout {
+        command.arg("--layout").arg(layout);
+    }
+    command
 }
 
 /// Child processes killed, and waited for, when it goes.

@@ -105,7 +105,8 @@ pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
         let victim = VICTIMS[moments.below(4) as usize];
         // In the first half, so the kill lands mid-episode.
         let tick = 1 + moments.below(u64::from(episode.ticks / 2)) as u32;
-        let delay = Duration::from_millis(moments.below(5));
+        // Up to a millisecond into it: a tick of the tiny world takes about that.
+        let delay = Duration::from_micros(moments.below(1000));
         let report = one_episode(&exe, &args, k, victim, tick, delay, &reference)?;
         emit(&format!(
             "episode {:>3}: killed {:<6} at tick {:>3}: {}{}\n",
@@ -232,7 +233,10 @@ fn one_episode(
         {
             std::thread::sleep(delay);
             let at = Instant::now();
-            let _ = Process::new("kill").args(["-9", &p.to_string()]).status();
+            // At once: a `kill` process would take milliseconds, ticks a fraction of one.
+            if let Some(pid) = i32::try_from(p).ok().and_then(rustix::process::Pid::from_raw) {
+                let _ = rustix::process::kill_process(pid, rustix::process::Signal::KILL);
+            }
             // States that came while the kill was on its way were published before it.
             while let Some(s) = states.receive()? {
                 seen = seen.max(s.tick);

@@ -67,6 +67,18 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         eprintln!("lsmdp run: removed {reclaimed} shared-memory files that runs killed earlier left behind");
     }
     let bus = Bus::join(&prefix, "launcher")?;
+    // Another run's processes on this prefix (observers, a test's watcher, may be there).
+    bus.cleanup_dead_nodes();
+    let running = ["launcher", "world", "solver", "agent-0", "agent-1"];
+    let others = bus
+        .live_nodes()
+        .iter()
+        .filter(|n| running.contains(&n.as_str()))
+        .count()
+        - 1;
+    if others > 0 {
+        bail!("bus prefix {prefix} is in use by a live run ({others} processes); choose another --prefix");
+    }
     let ears = Ears {
         hello: bus.hello_subscriber()?,
         states: bus.world_state_subscriber()?,

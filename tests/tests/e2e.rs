@@ -318,6 +318,25 @@ fn sigterm_stops_every_process_and_the_prefix_can_be_used_again() {
         .map(|(role, robot)| watcher.pid_of(role, robot, LONG))
         .collect();
     watcher.until_tick(1, LONG);
+    // A second run on a prefix in use is refused, and the first goes on.
+    let second = dir.join("second");
+    let o = lsmdp(&[
+        "run",
+        "--layout",
+        TINY,
+        "--ticks",
+        "3",
+        "--prefix",
+        &p,
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("bus prefix {p} is in use by a live run")),
+        "{err}"
+    );
     kill(child.id(), "-TERM");
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stdout(&o));

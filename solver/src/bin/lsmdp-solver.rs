@@ -158,6 +158,18 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             requests += waiting.unanswered().len().max(1);
             round.push(waiting);
         }
+        // Paused solves go on only in a round of their own: a new batch is
+        // never held behind them for longer than the round in progress.
+        if round.iter().any(|w| !w.resumed) && round.iter().any(|w| w.resumed) {
+            let (fresh, resumed): (Vec<Waiting>, Vec<Waiting>) = round.into_iter().partition(|w| !w.resumed);
+            for waiting in resumed {
+                let origin = waiting.active.origin();
+                if let Err(waiting) = queue.push(origin, waiting) {
+                    solver.abandon(&waiting.unanswered());
+                }
+            }
+            round = fresh;
+        }
         if round.is_empty() {
             continue;
         }
@@ -168,9 +180,10 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             bus.cleanup_dead_nodes();
         }
         // The answers go out here; the stats sent after them wake their clients.
-        for waiting in round {
+        for mut waiting in round {
             let Some(answers) = waiting.answered() else {
                 // Paused: behind the other clients' batches, to go on next turn.
+                waiting.resumed = true;
                 let origin = waiting.active.origin();
                 if let Err(waiting) = queue.push(origin, waiting) {
                     solver.abandon(&waiting.unanswered());
@@ -238,6 +251,8 @@ struct Waiting {
     /// The batch as the library's requests, or why it cannot be.
     requests: Result<Vec<SolveRequest>, String>,
     answers: Vec<Option<SolveResultMsg>>,
+    /// Whether a round's deadline has paused some of its solves.
+    resumed: bool,
 }
 
 impl Waiting {
@@ -248,6 +263,7 @@ impl Waiting {
             active,
             requests,
             answers,
+            resumed: false,
         }
     }
 
