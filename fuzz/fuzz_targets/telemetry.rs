@@ -2,9 +2,9 @@
 //! `world::wire::accepts_telemetry`, then `world::wire::belief` into a
 //! record line. Telemetry is taken exactly when it is of this schema, from
 //! that robot, for the tick before; the belief it makes names all three goals
-//! and six interaction types per goal, and its record line reads back the
-//! same, floats to a few ulps (see `lsmdp_fuzz::json_close`), when its numbers
-//! are finite.
+//! and six interaction types per goal, a belief that is not all finite
+//! numbers is left out, and the record line reads back the same, floats to a
+//! few ulps (see `lsmdp_fuzz::json_close`).
 
 #![no_main]
 
@@ -38,8 +38,13 @@ fuzz_target!(|data: &[u8]| {
     if !expected {
         return;
     }
+    let finite = t
+        .goals
+        .iter()
+        .chain(t.interactions.iter().flatten())
+        .all(|x| x.is_finite());
     let b = belief(t);
-    assert_eq!(b.is_some(), t.has_belief != 0);
+    assert_eq!(b.is_some(), t.has_belief != 0 && finite);
     if let Some(b) = &b {
         assert_eq!(b.held, t.held as usize);
         assert_eq!(b.goals.len(), 3);
@@ -63,22 +68,10 @@ fuzz_target!(|data: &[u8]| {
         ],
     };
     let json = serde_json::to_string(&line).unwrap();
-    let finite = t
-        .goals
-        .iter()
-        .chain(t.interactions.iter().flatten())
-        .all(|x| x.is_finite());
-    match serde_json::from_str::<Tick>(&json) {
-        Ok(back) => {
-            let (back, line) = (to_value(&back).unwrap(), to_value(&line).unwrap());
-            assert!(
-                json_close(&back, &line),
-                "a record line does not read back the same: {back} {line}"
-            );
-        }
-        Err(e) => assert!(
-            b.is_some() && !finite,
-            "a record line of finite numbers does not read back: {e}"
-        ),
-    }
+    let back = serde_json::from_str::<Tick>(&json).expect("every record line the world writes reads back");
+    let (back, line) = (to_value(&back).unwrap(), to_value(&line).unwrap());
+    assert!(
+        json_close(&back, &line),
+        "a record line does not read back the same: {back} {line}"
+    );
 });
