@@ -3,7 +3,7 @@
 //! fuzzer bytes (every field of these `#[repr(C)]` messages is a plain
 //! integer or float, so any bytes make a message a peer could send).
 
-use arbitrary::{Result, Unstructured};
+use arbitrary::{Arbitrary, Result, Unstructured};
 use bus_schemas::{
     ActionMsg, Command, Hello, MAX_MIXTURE, MAX_QUERY, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, Telemetry,
     WorldState,
@@ -34,6 +34,19 @@ pub fn schema(u: &mut Unstructured) -> Result<u32> {
     Ok(if u.ratio(7, 8)? { SCHEMA_VERSION } else { u.arbitrary()? })
 }
 
+/// Mostly (`p` in `q`) a value in `range`, where a decoder's checks are
+/// decided; otherwise any value at all.
+pub fn mostly_in<'a, T>(u: &mut Unstructured<'a>, (p, q): (u8, u8), range: std::ops::RangeInclusive<T>) -> Result<T>
+where
+    T: arbitrary::unstructured::Int + Arbitrary<'a>,
+{
+    if u.ratio(p, q)? {
+        u.int_in_range(range)
+    } else {
+        u.arbitrary()
+    }
+}
+
 /// A float: any bits now and then, mostly a modest number.
 pub fn float(u: &mut Unstructured) -> Result<f32> {
     Ok(if u.ratio(1, 4)? {
@@ -56,31 +69,15 @@ pub fn floats6(u: &mut Unstructured) -> Result<[f32; 6]> {
 pub fn solve_request_msg(u: &mut Unstructured) -> Result<SolveRequestMsg> {
     let mut m = SolveRequestMsg {
         schema: schema(u)?,
-        robot: if u.ratio(7, 8)? {
-            u.int_in_range(0..=1)?
-        } else {
-            u.arbitrary()?
-        },
+        robot: mostly_in(u, (7, 8), 0..=1)?,
         reward: floats6(u)?,
         move_cost: float(u)?,
         tol: float(u)?,
-        max_sweeps: if u.ratio(3, 4)? {
-            u.int_in_range(0..=10_001)?
-        } else {
-            u.arbitrary()?
-        },
+        max_sweeps: mostly_in(u, (3, 4), 0..=10_001)?,
         has_warm_start: u.arbitrary()?,
         warm_start: u.arbitrary()?,
-        mixture_len: if u.ratio(7, 8)? {
-            u.int_in_range(0..=MAX_MIXTURE as u32 + 1)?
-        } else {
-            u.arbitrary()?
-        },
-        query_len: if u.ratio(7, 8)? {
-            u.int_in_range(0..=MAX_QUERY as u32 + 1)?
-        } else {
-            u.arbitrary()?
-        },
+        mixture_len: mostly_in(u, (7, 8), 0..=MAX_MIXTURE as u32 + 1)?,
+        query_len: mostly_in(u, (7, 8), 0..=MAX_QUERY as u32 + 1)?,
         mixture_weights: [0.0; MAX_MIXTURE],
         mixture_tables: [0; MAX_MIXTURE],
         query: u.arbitrary()?,
@@ -88,11 +85,7 @@ pub fn solve_request_msg(u: &mut Unstructured) -> Result<SolveRequestMsg> {
     for i in 0..MAX_MIXTURE {
         m.mixture_weights[i] = float(u)?;
         // Table ids from a small set, so "held" and "not held" both occur.
-        m.mixture_tables[i] = if u.ratio(3, 4)? {
-            u.int_in_range(0..=7)?
-        } else {
-            u.arbitrary()?
-        };
+        m.mixture_tables[i] = mostly_in(u, (3, 4), 0..=7)?;
     }
     Ok(m)
 }
@@ -110,11 +103,7 @@ pub fn solve_result_msg(u: &mut Unstructured) -> Result<SolveResultMsg> {
         sweeps: u.arbitrary()?,
         residual: float(u)?,
         cached: u.arbitrary()?,
-        query_len: if u.ratio(7, 8)? {
-            u.int_in_range(0..=MAX_QUERY as u32 + 1)?
-        } else {
-            u.arbitrary()?
-        },
+        query_len: mostly_in(u, (7, 8), 0..=MAX_QUERY as u32 + 1)?,
         q: [[0.0; 5]; MAX_QUERY],
         policy: [[0.0; 5]; MAX_QUERY],
         retry_after_ms: u.arbitrary()?,
@@ -144,11 +133,7 @@ pub fn world_state(u: &mut Unstructured, width: u8, height: u8) -> Result<WorldS
     let mut state = [0u8; 8];
     for (i, x) in state.iter_mut().enumerate() {
         let side = if i % 2 == 0 { width } else { height };
-        *x = if u.ratio(7, 8)? {
-            u.int_in_range(0..=side - 1)?
-        } else {
-            u.arbitrary()?
-        };
+        *x = mostly_in(u, (7, 8), 0..=side - 1)?;
     }
     Ok(WorldState {
         schema: schema(u)?,
@@ -166,21 +151,13 @@ pub fn world_state(u: &mut Unstructured, width: u8, height: u8) -> Result<WorldS
 pub fn action_msg(u: &mut Unstructured, tick: u32) -> Result<ActionMsg> {
     Ok(ActionMsg {
         schema: schema(u)?,
-        robot: if u.ratio(7, 8)? {
-            u.int_in_range(0..=1)?
-        } else {
-            u.arbitrary()?
-        },
+        robot: mostly_in(u, (7, 8), 0..=1)?,
         tick: if u.ratio(3, 4)? {
             tick.wrapping_add(u.int_in_range(0..=2)?).wrapping_sub(1)
         } else {
             u.arbitrary()?
         },
-        action: if u.ratio(7, 8)? {
-            u.int_in_range(0..=5)?
-        } else {
-            u.arbitrary()?
-        },
+        action: mostly_in(u, (7, 8), 0..=5)?,
     })
 }
 
@@ -197,11 +174,7 @@ pub fn telemetry(u: &mut Unstructured, tick: u32) -> Result<Telemetry> {
     }
     Ok(Telemetry {
         schema: schema(u)?,
-        robot: if u.ratio(7, 8)? {
-            u.int_in_range(0..=1)?
-        } else {
-            u.arbitrary()?
-        },
+        robot: mostly_in(u, (7, 8), 0..=1)?,
         tick: if u.ratio(3, 4)? {
             tick.wrapping_add(u.int_in_range(0..=2)?).wrapping_sub(2)
         } else {
@@ -224,11 +197,7 @@ pub fn hello(u: &mut Unstructured) -> Result<Hello> {
     Ok(Hello {
         magic: u.arbitrary()?,
         schema: schema(u)?,
-        role: if u.ratio(3, 4)? {
-            u.int_in_range(0..=4)?
-        } else {
-            u.arbitrary()?
-        },
+        role: mostly_in(u, (3, 4), 0..=4)?,
         robot: u.arbitrary()?,
         pid: u.arbitrary()?,
     })
@@ -238,11 +207,7 @@ pub fn hello(u: &mut Unstructured) -> Result<Hello> {
 pub fn command(u: &mut Unstructured) -> Result<Command> {
     Ok(Command {
         schema: schema(u)?,
-        command: if u.ratio(3, 4)? {
-            u.int_in_range(0..=5)?
-        } else {
-            u.arbitrary()?
-        },
+        command: mostly_in(u, (3, 4), 0..=5)?,
         token: u.arbitrary()?,
     })
 }
