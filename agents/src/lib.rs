@@ -8,6 +8,7 @@ pub mod belief;
 pub mod bus_solver;
 pub mod hypothesis;
 pub mod plan;
+pub mod play;
 pub mod social;
 pub mod wire;
 

@@ -82,6 +82,18 @@ struct Slot {
     policy: [f32; 5],
 }
 
+/// What the nested solves of one tick leave for the robot's own solve.
+struct NestedSolves {
+    /// `S^{l−1}(h)` over the hypotheses of `N_l`.
+    social: Vec<Reward>,
+    /// `π^{l−1}(h)` over the same hypotheses.
+    tables: Vec<TableId>,
+    /// Solves asked.
+    solves: usize,
+    /// Of those, answered from the cache.
+    cached: usize,
+}
+
 /// One node of the nested model and the policies of its hypotheses.
 struct Node {
     /// The robot the hypotheses are about.
@@ -161,6 +173,52 @@ impl SocialRobot {
 
     /// Plans at dense state `state`: all the nested solves, then its own.
     pub fn plan(&mut self, solver: &mut dyn SolveService, state: u32) -> Result<TickPlan, SolveError> {
+        let nested = self.solve_nodes(solver, state)?;
+        let (lower_social, lower_tables) = (&nested.social, &nested.tables);
+        let reward = Reward::physical(&self.spec.goals, self.me)
+            + match self.nodes.last() {
+                None => Reward::ZERO,
+                Some(top) => social_term(
+                    self.spec.level,
+                    self.me,
+                    &self.spec.goals,
+                    &self.spec.social,
+                    &top.belief,
+                    lower_social,
+                ),
+            };
+        let opponent = match self.nodes.last() {
+            None => Opponent::Uniform,
+            Some(top) => mixture(&top.belief, lower_tables),
+        };
+        let request = self.config.request(self.me, reward, opponent, self.own.as_ref(), state);
+        let result = solver.solve_batch(std::slice::from_ref(&request))?.remove(0);
+        self.own = Some(Slot::of(&request, &result));
+        let q = result.q[0];
+        Ok(TickPlan {
+            action: argmax(&q),
+            q,
+            sweeps: result.sweeps,
+            residual: result.residual,
+            solves: nested.solves + 1,
+            cached: nested.cached + usize::from(result.cached),
+        })
+    }
+
+    /// What an observer that does not act does at dense state `state`: the
+    /// nested solves that give every belief node the policies its next
+    /// [`SocialRobot::observe`] weighs the observed actions with, and not the
+    /// robot's own solve. The beliefs it leads to are those of a robot that
+    /// plans ([`SocialRobot::plan`] runs the same solves first). Returns the
+    /// solves asked and, of those, answered from the cache.
+    pub fn infer(&mut self, solver: &mut dyn SolveService, state: u32) -> Result<(usize, usize), SolveError> {
+        let nested = self.solve_nodes(solver, state)?;
+        Ok((nested.solves, nested.cached))
+    }
+
+    /// For `m = 1..=l`, bottom up: one batch of solves for `π^{m−1}(h)`,
+    /// `h ∈ N_m`.
+    fn solve_nodes(&mut self, solver: &mut dyn SolveService, state: u32) -> Result<NestedSolves, SolveError> {
         let mut solves = 0;
         let mut cached = 0;
         // S^{m−2} and π^{m−2} over the hypotheses of N_{m−1}, bottom up.
@@ -210,34 +268,11 @@ impl SocialRobot {
             lower_tables = results.iter().map(|r| r.table).collect();
             lower_social = social;
         }
-
-        let reward = Reward::physical(&self.spec.goals, self.me)
-            + match self.nodes.last() {
-                None => Reward::ZERO,
-                Some(top) => social_term(
-                    self.spec.level,
-                    self.me,
-                    &self.spec.goals,
-                    &self.spec.social,
-                    &top.belief,
-                    &lower_social,
-                ),
-            };
-        let opponent = match self.nodes.last() {
-            None => Opponent::Uniform,
-            Some(top) => mixture(&top.belief, &lower_tables),
-        };
-        let request = self.config.request(self.me, reward, opponent, self.own.as_ref(), state);
-        let result = solver.solve_batch(std::slice::from_ref(&request))?.remove(0);
-        self.own = Some(Slot::of(&request, &result));
-        let q = result.q[0];
-        Ok(TickPlan {
-            action: argmax(&q),
-            q,
-            sweeps: result.sweeps,
-            residual: result.residual,
-            solves: solves + 1,
-            cached: cached + usize::from(result.cached),
+        Ok(NestedSolves {
+            social: lower_social,
+            tables: lower_tables,
+            solves,
+            cached,
         })
     }
 

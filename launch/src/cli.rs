@@ -41,6 +41,10 @@ enum Command {
     Loadtest(loadtest_cmd::LoadtestArgs),
     /// Remove the shared memory of runs that were killed (SIGKILL) and left it behind.
     Clean(clean_cmd::CleanArgs),
+    /// Experiments of the paper: recognition accuracy (Table 1).
+    #[cfg(feature = "eval")]
+    #[command(subcommand)]
+    Eval(crate::eval_cmd::EvalCommand),
     /// Episodes with one process killed at a random moment each, checked against the undisturbed record.
     Soak(soak_cmd::SoakArgs),
 }
@@ -87,6 +91,8 @@ pub fn main() -> ExitCode {
         Command::Launch(args) => run_cmd::launch(args),
         Command::Loadtest(args) => loadtest_cmd::run(args),
         Command::Soak(args) => soak_cmd::run(args),
+        #[cfg(feature = "eval")]
+        Command::Eval(cmd) => crate::eval_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Clean(args) => clean_cmd::run(args),
     };
     match result {

@@ -6,6 +6,8 @@
 mod bench_cmd;
 mod clean_cmd;
 pub mod cli;
+#[cfg(feature = "eval")]
+mod eval_cmd;
 pub mod launch_file;
 pub mod loadtest;
 mod loadtest_cmd;

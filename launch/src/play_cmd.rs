@@ -5,10 +5,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use agents::args::{PlannerArgs, PruneArgs};
+use agents::play::{PlayedTick, play_tick};
 use agents::{Marginals, SocialRobot};
 use solver::Backend;
 use world::entity::ROBOT_NAMES;
-use world::record::{Belief, Header, RecordWriter, Solves, Tick};
+use world::record::{Header, RecordWriter, Tick};
 use world::{Episode, EpisodeArgs, Goal, InteractionKind};
 
 use crate::cli::{emit, local_solver};
@@ -52,31 +53,7 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     for _ in 0..ticks {
         let tick_start = Instant::now();
-        let index = layout.index(&episode.state());
-        let mut plans = Vec::with_capacity(2);
-        for robot in robots.iter_mut() {
-            plans.push(robot.plan(&mut solver, index)?);
-        }
-        let actions = [plans[0].action, plans[1].action];
-        let done = episode.advance(actions);
-        for robot in robots.iter_mut() {
-            robot.observe(actions, [false; 2]);
-        }
-        let beliefs = robots.each_ref().map(|r| r.marginals());
-        let tick = Tick::played(
-            episode.tick() - 1,
-            layout,
-            actions,
-            [false; 2],
-            &done,
-            beliefs
-                .clone()
-                .map(|b| b.map(|m| Belief::from_marginals(m.goals, m.interactions, m.held))),
-            [0, 1].map(|r| Solves {
-                asked: plans[r].solves,
-                cached: plans[r].cached,
-            }),
-        );
+        let PlayedTick { tick, beliefs, .. } = play_tick(&mut robots, &mut solver, &mut episode)?;
         record
             .tick(&tick)
             .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", args.out.display()))?;

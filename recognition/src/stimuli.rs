@@ -1,0 +1,301 @@
+//! The stimuli (RECOGNITION.md §2): scenarios with their ids, the truth a
+//! target's slots give, random training scenarios for the LSTM, and the
+//! episodes: played by the project's planner with the experiment's end rule,
+//! written as the project's ordinary records.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use world::{Goal, InteractionKind, RobotSpec, Scenario};
+
+use crate::protocol::Robot;
+
+/// A scenario and its id (the CSV's `id` column).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Numbered {
+    /// Its id.
+    pub id: u32,
+    /// The scenario.
+    pub scenario: Scenario,
+}
+
+/// The scenarios of a paper-format CSV with their ids, in file order.
+pub fn load_scenarios(text: &str, origin: &str) -> Result<Vec<Numbered>, String> {
+    let scenarios = world::scenario::parse_paper_csv(text, origin).map_err(|e| e.to_string())?;
+    #[derive(Deserialize)]
+    struct Id {
+        id: u32,
+    }
+    let mut reader = csv::ReaderBuilder::new().flexible(true).from_reader(text.as_bytes());
+    let ids: Vec<u32> = reader
+        .deserialize::<Id>()
+        .map(|r| r.map(|i| i.id))
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{origin}: {e}"))?;
+    let mut seen = std::collections::BTreeSet::new();
+    for (n, id) in ids.iter().enumerate() {
+        if !seen.insert(*id) {
+            return Err(format!("{origin}:{}: scenario id {id} appears twice", n + 2));
+        }
+    }
+    Ok(ids
+        .into_iter()
+        .zip(scenarios)
+        .map(|(id, scenario)| Numbered { id, scenario })
+        .collect())
+}
+
+/// One interaction slot of a target, as the CSV gives it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Slot {
+    /// The true type (none for an empty Red slot).
+    #[serde(rename = "type", with = "kind_name")]
+    pub kind: InteractionKind,
+    /// The goal of the other robot it is grounded on.
+    #[serde(with = "goal_name")]
+    pub on: Goal,
+}
+
+/// What is true of a target: its goals (sorted, deduplicated) and its slots
+/// in CSV order, none kept.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Its physical goals.
+    #[serde(with = "goal_names")]
+    pub goals: Vec<Goal>,
+    /// Its grounded interactions.
+    pub slots: Vec<Slot>,
+}
+
+impl Truth {
+    /// The truth of `target` in `scenario`.
+    pub fn of(scenario: &Scenario, target: Robot) -> Truth {
+        let spec = &scenario.robots[target.index()];
+        let mut goals = spec.goals.clone();
+        goals.sort_by_key(|g| g.name());
+        goals.dedup();
+        Truth {
+            goals,
+            slots: spec
+                .social
+                .iter()
+                .map(|w| Slot {
+                    kind: w.kind,
+                    on: w.goal,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Serde of one goal by name.
+mod goal_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use world::Goal;
+
+    pub fn serialize<S: Serializer>(g: &Goal, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(g.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Goal, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// Serde of a goal list by name.
+mod goal_names {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use world::Goal;
+
+    pub fn serialize<S: Serializer>(goals: &[Goal], s: S) -> Result<S::Ok, S::Error> {
+        goals.iter().map(|g| g.name()).collect::<Vec<_>>().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Goal>, D::Error> {
+        Vec::<String>::deserialize(d)?
+            .iter()
+            .map(|g| g.parse().map_err(serde::de::Error::custom))
+            .collect()
+    }
+}
+
+/// Serde of an interaction type by name.
+mod kind_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use world::InteractionKind;
+
+    pub fn serialize<S: Serializer>(k: &InteractionKind, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(k.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<InteractionKind, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// A small seeded generator (xorshift64*), for training scenarios and shuffles.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from `seed`.
+    pub fn new(seed: u64) -> Rng {
+        Rng(crate::protocol::splitmix64(seed) | 1)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    /// A uniform index below `n`.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+
+    /// A uniform float in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The first id of the training scenarios, far from any test id.
+pub const TRAIN_ID_BASE: u32 = 10_001;
+
+/// `n` random scenarios shaped like the paper's (each robot two goals;
+/// Yellow one type on a Red goal; Red two slots, each a type or none, on
+/// Yellow's goals), none equal to any of `tests`, ids from
+/// [`TRAIN_ID_BASE`], drawn from `seed`.
+pub fn training_scenarios(n: u32, seed: u64, tests: &[Numbered]) -> Vec<Numbered> {
+    let mut rng = Rng::new(seed ^ 0x7261_6e64_6f6d);
+    let pairs = agents::hypothesis::GOAL_PAIRS;
+    let types = crate::protocol::TYPES;
+    let mut out: Vec<Numbered> = Vec::new();
+    while out.len() < n as usize {
+        let yellow_goals = pairs[rng.below(3)].to_vec();
+        let red_goals = pairs[rng.below(3)].to_vec();
+        let yellow_social = vec![world::GroundedInteraction {
+            kind: types[rng.below(5)],
+            goal: red_goals[rng.below(2)],
+        }];
+        let first = rng.below(2);
+        let red_social = [first, 1 - first]
+            .map(|k| world::GroundedInteraction {
+                kind: world::InteractionKind::ALL[rng.below(6)],
+                goal: yellow_goals[k],
+            })
+            .to_vec();
+        let robots = [
+            RobotSpec {
+                goals: yellow_goals,
+                social: yellow_social,
+                level: 0,
+            },
+            RobotSpec {
+                goals: red_goals,
+                social: red_social,
+                level: 0,
+            },
+        ];
+        let same = |s: &Scenario| {
+            (0..2).all(|r| {
+                let (a, b) = (&s.robots[r], &robots[r]);
+                sorted(&a.goals) == sorted(&b.goals) && sorted(&a.social) == sorted(&b.social)
+            })
+        };
+        let taken = tests.iter().any(|t| same(&t.scenario)) || out.iter().any(|t| same(&t.scenario));
+        if taken {
+            continue;
+        }
+        let id = TRAIN_ID_BASE + out.len() as u32;
+        out.push(Numbered {
+            id,
+            scenario: Scenario {
+                name: format!("training scenario {id}"),
+                robots,
+                layout: None,
+                horizon: world::scenario::DEFAULT_HORIZON,
+            },
+        });
+    }
+    out
+}
+
+fn sorted<T: Ord + Clone>(v: &[T]) -> Vec<T> {
+    let mut v = v.to_vec();
+    v.sort();
+    v
+}
+
+/// Why an episode ended (§2, O8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum End {
+    /// Every goal of both robots was achieved at least once.
+    GoalsDone,
+    /// `--max-steps` ticks were played first.
+    MaxSteps,
+}
+
+/// Latches which goals have been achieved; says when all of a set are.
+#[derive(Clone, Debug)]
+pub struct GoalLatch {
+    wanted: Vec<Goal>,
+    done: [bool; 3],
+}
+
+impl GoalLatch {
+    /// Watches every goal of both robots of `scenario`.
+    pub fn new(scenario: &Scenario) -> GoalLatch {
+        let mut wanted: Vec<Goal> = scenario.robots.iter().flat_map(|r| r.goals.clone()).collect();
+        wanted.sort();
+        wanted.dedup();
+        GoalLatch {
+            wanted,
+            done: [false; 3],
+        }
+    }
+
+    /// Notes the goals satisfied in `state`; true once all are done.
+    pub fn see(&mut self, layout: &world::Layout, state: &world::State) -> bool {
+        for g in &self.wanted {
+            self.done[g.index()] |= g.is_satisfied(layout, state);
+        }
+        self.wanted.iter().all(|g| self.done[g.index()])
+    }
+}
+
+/// An episode as the index lists it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeInfo {
+    /// `s077-v2`.
+    pub id: String,
+    /// The scenario id.
+    pub scenario: u32,
+    /// The video level.
+    pub video_level: u8,
+    /// The clash-draw seed.
+    pub seed: u64,
+    /// Ticks played (T).
+    pub steps: u32,
+    /// Why it ended.
+    pub end: End,
+    /// The record, relative to the output folder.
+    pub record: String,
+    /// The record's SHA-256.
+    pub record_sha256: String,
+}
+
+/// The episode id of scenario `id` at video level `level`.
+pub fn episode_id(id: u32, level: u8) -> String {
+    format!("s{id:03}-v{level}")
+}
+
+/// The SHA-256 of the file at `path`.
+pub fn file_sha256(path: &Path) -> Result<String, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(crate::protocol::sha256_hex(&bytes))
+}
