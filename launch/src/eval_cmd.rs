@@ -137,7 +137,22 @@ pub(crate) fn run(cmd: EvalCommand) -> anyhow::Result<()> {
     }
 }
 
-fn recognition(args: RecognitionArgs) -> anyhow::Result<()> {
+/// `list` without repeats, in the order given.
+fn distinct<T: PartialEq + Clone>(list: &[T]) -> Vec<T> {
+    let mut out: Vec<T> = Vec::new();
+    for x in list {
+        if !out.contains(x) {
+            out.push(x.clone());
+        }
+    }
+    out
+}
+
+fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
+    args.ids = distinct(&args.ids);
+    args.video_levels = distinct(&args.video_levels);
+    args.targets = distinct(&args.targets);
+    args.models = distinct(&args.models);
     if !(0.0..1.0).contains(&args.prune) {
         anyhow::bail!("--prune {}: not a threshold in [0, 1)", args.prune);
     }
@@ -163,6 +178,11 @@ fn recognition(args: RecognitionArgs) -> anyhow::Result<()> {
     for id in &ids {
         if !all_scenarios.iter().any(|s| s.id == *id) {
             anyhow::bail!("--ids: unknown scenario {id}: {origin} has no such id");
+        }
+    }
+    for id in &args.plot {
+        if !ids.contains(id) || !args.models.contains(&Model::Lsmdp) {
+            anyhow::bail!("--plot {id}: scenario {id} is not run with the lsmdp model (--ids, --models)");
         }
     }
     let layout_name = args
@@ -244,7 +264,13 @@ fn recognition(args: RecognitionArgs) -> anyhow::Result<()> {
         if !folder.records().exists() {
             anyhow::bail!("{}: no recognition.jsonl to re-render", folder.dir.display());
         }
-        experiment::finish(&setup, &folder).map_err(|e| anyhow::anyhow!(e))?
+        // The records' own protocol; only the scoring choices come from the flags.
+        let path = folder.protocol();
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+        let protocol: Protocol =
+            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: not a protocol: {e}", path.display()))?;
+        experiment::finish(&Setup { protocol, ..setup }, &folder).map_err(|e| anyhow::anyhow!(e))?
     } else {
         let progress = Bar::default();
         let summary = experiment::run(&setup, &folder, args.resume, &solvers, &progress);

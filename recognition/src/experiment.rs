@@ -183,6 +183,15 @@ pub fn run(
             ));
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if !existing.records.is_empty() || folder.index().exists() {
+                return Err(format!(
+                    "{}: no protocol.json, so no experiment to resume (its records, if any, cannot be told apart)",
+                    folder.dir.display()
+                ));
+            }
+            if resume {
+                progress.note(&format!("{}: nothing to resume there; starting", folder.dir.display()));
+            }
             std::fs::write(folder.protocol(), protocol_text)
                 .map_err(|e| format!("{}: cannot write: {e}", folder.protocol().display()))?;
         }
@@ -193,6 +202,22 @@ pub fn run(
     let (index, index_bytes) = record::read_lines::<EpisodeInfo>(&folder.index())?;
     let mut index_out = Appender::open(&folder.index(), index_bytes)?;
     let mut episodes: BTreeMap<String, EpisodeInfo> = index.into_iter().map(|e| (e.id.clone(), e)).collect();
+    if let Some(from) = &setup.episodes_from {
+        let (theirs, _) = record::read_lines::<EpisodeInfo>(&from.join("index.jsonl"))?;
+        if theirs.is_empty() {
+            return Err(format!(
+                "--episodes {}: no index.jsonl of recorded episodes there",
+                from.display()
+            ));
+        }
+        for mut info in theirs {
+            if !episodes.contains_key(&info.id) {
+                info.record = from.join(&info.record).display().to_string();
+                index_out.append(std::slice::from_ref(&info))?;
+                episodes.insert(info.id.clone(), info);
+            }
+        }
+    }
 
     let selected: Vec<Numbered> = setup
         .protocol
@@ -275,7 +300,7 @@ pub fn run(
             progress.phase("lstm records", need.len());
             for (unit, targets) in &need {
                 let info = &episodes[&unit.id()];
-                let ticks = read_episode(folder, info, setup.episodes_from.as_deref())?;
+                let ticks = read_episode(folder, info)?;
                 let states = episode_states(&setup.layout, &ticks)?;
                 let started = Instant::now();
                 let mut records = Vec::new();
@@ -398,8 +423,8 @@ fn for_each_parallel<I: Sync, R: Send>(
 }
 
 /// The record of an episode from the index, checked against its hash.
-fn read_episode(folder: &Folder, info: &EpisodeInfo, from: Option<&Path>) -> Result<Vec<Tick>, String> {
-    let path = from.unwrap_or(&folder.dir).join(&info.record);
+fn read_episode(folder: &Folder, info: &EpisodeInfo) -> Result<Vec<Tick>, String> {
+    let path = folder.dir.join(&info.record);
     let sha = stimuli::file_sha256(&path)?;
     if sha != info.record_sha256 {
         return Err(format!(
@@ -510,7 +535,7 @@ fn play_unit(
     };
     let (info, ticks) = match known.get(&unit.id()) {
         Some(info) => {
-            let ticks = read_episode(folder, info, setup.episodes_from.as_deref())?;
+            let ticks = read_episode(folder, info)?;
             let states = episode_states(&setup.layout, &ticks)?;
             for (tick, state) in ticks.iter().zip(&states) {
                 let actions = tick.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
@@ -694,6 +719,7 @@ fn play_episode(
     let mut latch = GoalLatch::new(&scenario);
     let mut ticks = Vec::new();
     let mut end = End::MaxSteps;
+    let done_at_start = latch.see(&setup.layout, &episode.state());
     for _ in 0..setup.protocol.max_steps {
         let state = setup.layout.index(&episode.state());
         let played = play_tick(&mut robots, solver, &mut episode).map_err(|e| e.to_string())?;
@@ -702,7 +728,7 @@ fn play_episode(
             .tick(&played.tick)
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
         ticks.push(played.tick);
-        if latch.see(&setup.layout, &episode.state()) {
+        if done_at_start || latch.see(&setup.layout, &episode.state()) {
             end = End::GoalsDone;
             break;
         }
@@ -774,7 +800,7 @@ fn lstm_model(
     let mut examples = Vec::new();
     for unit in &units {
         let info = &episodes[&unit.id()];
-        let ticks = read_episode(&lstm_folder, info, None)?;
+        let ticks = read_episode(&lstm_folder, info)?;
         let states = episode_states(&setup.layout, &ticks)?;
         for &target in &setup.protocol.targets {
             if unit.levels()[target.index()] == 0 {

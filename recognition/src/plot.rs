@@ -186,7 +186,13 @@ impl Drawing {
 /// Fig. 4: one panel per grounding goal of `record` (an LSMDP record), the
 /// five types' posteriors over the episode, into `<stem>.svg`/`.png`.
 pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), String> {
-    let panels: Vec<(&String, &Vec<[f64; 5]>)> = record.series.interaction.iter().collect();
+    // Panels in canonical goal order (T, F, S), or the one ungrounded row.
+    let panels: Vec<(&String, &Vec<[f64; 5]>)> = crate::protocol::GOALS
+        .iter()
+        .map(|g| g.name())
+        .chain([crate::record::UNGROUNDED])
+        .filter_map(|name| record.series.interaction.get_key_value(name))
+        .collect();
     let (pw, ph, margin) = (300.0, 220.0, 45.0);
     let width = (margin + panels.len() as f64 * (pw + margin)) as u32;
     let height = (ph + 2.0 * margin + 40.0) as u32;

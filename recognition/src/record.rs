@@ -232,7 +232,41 @@ impl Record {
         if self.types != names(&TYPES.map(|k| k.name())) || self.goals != names(&GOALS.map(|g| g.name())) {
             return Err("types or goals not in the canonical order".into());
         }
+        if self.levels.yellow != crate::protocol::robot_levels(self.video_level)[0]
+            || self.levels.red != crate::protocol::robot_levels(self.video_level)[1]
+        {
+            return Err(format!(
+                "levels {:?} do not follow from video level {}",
+                self.levels, self.video_level
+            ));
+        }
+        if self.other != self.target.other() {
+            return Err("`other` is the target itself".into());
+        }
+        let keys: Vec<&str> = self.series.interaction.keys().map(String::as_str).collect();
+        let expected: Vec<&str> = if self.grounded_output {
+            let mut goals: Vec<&str> = GOALS.iter().map(|g| g.name()).collect();
+            goals.sort();
+            goals
+        } else {
+            vec![UNGROUNDED]
+        };
+        if keys != expected {
+            return Err(format!("interaction rows {keys:?}, expected {expected:?}"));
+        }
         let len = self.episode.steps as usize + 1;
+        if !self.series.t.iter().copied().eq(0..len as u32) {
+            return Err("series ticks are not 0..=T".into());
+        }
+        let lengths_ok = self
+            .series
+            .goal_marginal
+            .as_ref()
+            .is_none_or(|m| m.values().all(|v| v.len() == len))
+            && self.series.goal_pair.as_ref().is_none_or(|v| v.len() == len);
+        if !lengths_ok {
+            return Err(format!("goal series not of {len} ticks"));
+        }
         if self.series.t.len() != len || self.series.p_none.len() != len {
             return Err(format!(
                 "series of {} ticks for an episode of {}",

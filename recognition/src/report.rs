@@ -113,7 +113,7 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
     let _ = writeln!(
         md,
         "Readout `{}`, ties `{}`, chance 0.200. Layout {}; video levels {:?}; targets {}; observer {}; \
-         {} scenarios; protocol {}.\n",
+         IP variant {}; {} scenarios; protocol {}.\n",
         headline_readout.name(),
         serde_json::to_value(p.scoring.tie)
             .expect("a tie rule")
@@ -128,6 +128,10 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
             .collect::<Vec<_>>()
             .join(", "),
         p.protocol.observer,
+        serde_json::to_value(p.protocol.ip_variant)
+            .expect("a variant")
+            .as_str()
+            .unwrap_or("?"),
         p.protocol.scenario_ids.len(),
         &p.hash[..12]
     );
@@ -202,6 +206,9 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
         );
     }
     let _ = writeln!(md, "\n## None slots (nothing to find; 0.200 is flat)\n");
+    if summary.none_slots.is_empty() {
+        let _ = writeln!(md, "- no none slot of a target at level 1 or more in these records");
+    }
     for s in &summary.none_slots {
         let _ = writeln!(
             md,

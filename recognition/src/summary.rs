@@ -113,7 +113,7 @@ pub struct CostTotals {
     pub solves: usize,
     /// Of those, cache hits.
     pub cache_hits: usize,
-    /// Seconds, summed over records.
+    /// Seconds: each episode's time, once per model that watched it.
     pub wall_s: f64,
 }
 
@@ -189,13 +189,19 @@ pub fn summarize(records: &[Record], protocol: &Protocol, scoring: &ScoringChoic
             (m.name().to_string(), [have, wanted])
         })
         .collect();
+    // Every record of an episode carries the episode's time: count it once per (episode, model).
     let mut cost = CostTotals::default();
-    for c in records.iter().filter_map(|r| r.cost) {
-        cost.records += 1;
-        cost.solves += c.solves;
-        cost.cache_hits += c.cache_hits;
-        cost.wall_s += c.wall_s;
+    let mut walls: BTreeMap<(String, Model), f64> = BTreeMap::new();
+    for r in records {
+        if let Some(c) = r.cost {
+            cost.records += 1;
+            cost.solves += c.solves;
+            cost.cache_hits += c.cache_hits;
+            let w = walls.entry((r.episode.id.clone(), r.model)).or_default();
+            *w = w.max(c.wall_s);
+        }
     }
+    cost.wall_s = walls.values().sum();
     Summary {
         schema: SUMMARY_SCHEMA.to_string(),
         protocol: SummaryProtocol {

@@ -149,6 +149,32 @@ fn the_quick_experiment_writes_a_summary_its_records_reproduce() {
     ] {
         assert!(out.join(f).exists(), "{f} is written");
     }
+    // A record whose truth was changed, or whose rows were cut, is refused with one line.
+    let text = std::fs::read_to_string(out.join("recognition.jsonl")).unwrap();
+    for (tamper, says) in [
+        (
+            text.replacen("\"type\":\"cooperation\"", "\"type\":\"conflict\"", 1),
+            "truth",
+        ),
+        (
+            text.replacen("\"log_saw\":[[", "\"log_sawx\":[[", 1),
+            "interaction rows",
+        ),
+    ] {
+        std::fs::write(out.join("recognition.jsonl"), tamper).unwrap();
+        let refused = lsmdp(&[
+            "eval",
+            "recognition",
+            "--quick",
+            "--table-only",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert_eq!(refused.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(says) && stderr.lines().count() == 1, "{stderr}");
+    }
+    std::fs::write(out.join("recognition.jsonl"), text).unwrap();
     let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
     assert!(
         md.contains("| cooperation | 0.798 |") && md.contains("conflict = competition"),
