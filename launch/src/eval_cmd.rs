@@ -424,12 +424,11 @@ impl Progress for Bar {
         if let Some((bar, name)) = self.bar.lock().expect("not poisoned").as_ref() {
             bar.inc(1);
             if bar.is_hidden() {
-                eprintln!(
-                    "{name} {}/{} [eta {}] {line}",
-                    bar.position(),
-                    bar.length().unwrap_or(0),
-                    hms(bar.eta().as_secs_f64())
-                );
+                // The time left at the mean pace so far (indicatif's own estimate
+                // is of the last few steps, and wild after one).
+                let (done, total) = (bar.position(), bar.length().unwrap_or(0));
+                let left = bar.elapsed().as_secs_f64() / done.max(1) as f64 * total.saturating_sub(done) as f64;
+                eprintln!("{name} {done}/{total} [eta {}] {line}", hms(left));
             } else {
                 bar.println(line);
             }

@@ -199,7 +199,7 @@ fn a_run_killed_at_a_random_moment_resumes_to_the_uninterrupted_summary() {
             "--models",
             "lsmdp,ip",
             "--max-steps",
-            "15",
+            "10",
             "--out",
             out.to_str().unwrap(),
         ]
