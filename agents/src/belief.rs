@@ -8,6 +8,20 @@ use crate::hypothesis::{GOAL_PAIRS, Hypothesis};
 /// Added to every likelihood so no hypothesis is ruled out by one action.
 pub const LIKELIHOOD_FLOOR: f64 = 1e-6;
 
+/// DESIGN.md §6 on any posterior: `P(h) ∝ P(h) · (likelihood(h) + 1e-6)`.
+/// Belief nodes use it, and so does any observer with hypotheses of its own.
+pub fn bayes_update(probs: &mut [f64], likelihoods: impl Iterator<Item = f64>) {
+    for (p, l) in probs.iter_mut().zip(likelihoods) {
+        *p *= l + LIKELIHOOD_FLOOR;
+    }
+    normalise(probs);
+}
+
+fn normalise(probs: &mut [f64]) {
+    let total: f64 = probs.iter().sum();
+    probs.iter_mut().for_each(|p| *p /= total);
+}
+
 /// A posterior over the hypotheses still held (pruned ones are gone for good).
 #[derive(Clone, Debug, PartialEq)]
 pub struct BeliefNode {
@@ -55,10 +69,7 @@ impl BeliefNode {
     /// `P_t(h) ∝ P_{t−1}(h) · (ψ^h(a|s) + 1e-6)`, with `likelihoods[i]` the
     /// probability hypothesis `i` gave the action the robot took.
     pub fn update(&mut self, likelihoods: &[f64]) {
-        for (p, l) in self.probs.iter_mut().zip(likelihoods) {
-            *p *= l + LIKELIHOOD_FLOOR;
-        }
-        self.normalise();
+        bayes_update(&mut self.probs, likelihoods.iter().copied());
     }
 
     /// Drops hypotheses below `threshold` and keeps at most `top_k` of the
@@ -81,8 +92,7 @@ impl BeliefNode {
     }
 
     fn normalise(&mut self) {
-        let total: f64 = self.probs.iter().sum();
-        self.probs.iter_mut().for_each(|p| *p /= total);
+        normalise(&mut self.probs);
     }
 
     /// The goal and interaction marginals.

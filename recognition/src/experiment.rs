@@ -445,7 +445,7 @@ fn read_episode(folder: &Folder, info: &EpisodeInfo) -> Result<Vec<Tick>, String
 }
 
 /// `s_0..s_T` of a record.
-fn episode_states(layout: &Layout, ticks: &[Tick]) -> Result<Vec<world::State>, String> {
+pub fn episode_states(layout: &Layout, ticks: &[Tick]) -> Result<Vec<world::State>, String> {
     let state = |flat: &[u8; 8]| {
         let xy = [0, 1, 2, 3].map(|i| [i64::from(flat[2 * i]), i64::from(flat[2 * i + 1])]);
         layout
@@ -468,6 +468,14 @@ enum LsmdpSource {
     Recorded(u8),
     /// A non-acting observer, run alongside.
     Run(u8),
+}
+
+impl LsmdpSource {
+    fn level(&self) -> u8 {
+        match *self {
+            LsmdpSource::Uniform(l) | LsmdpSource::Recorded(l) | LsmdpSource::Run(l) => l,
+        }
+    }
 }
 
 fn lsmdp_source(protocol: &Protocol, target: Robot, levels: [u8; 2]) -> Result<LsmdpSource, String> {
@@ -563,12 +571,11 @@ fn play_unit(
     let wall_s = started.elapsed().as_secs_f64();
     let mut records = Vec::new();
     for (target, model, source, observer) in sources {
-        let (readings, observer_info, cost) = match observer {
-            Some(i) => {
+        let (series, cost) = match (observer, &source) {
+            (Some(i), _) => {
                 let (solves, cache_hits) = observers[i].cost();
                 (
                     readings[i].clone(),
-                    None,
                     Cost {
                         solves,
                         cache_hits,
@@ -576,46 +583,16 @@ fn play_unit(
                     },
                 )
             }
-            None => {
-                let seat = target.other();
-                let (level, recorded) = match source {
-                    LsmdpSource::Recorded(l) => (l, true),
-                    LsmdpSource::Uniform(l) | LsmdpSource::Run(l) => (l, false),
-                };
-                let series = if recorded {
-                    recorded_readings(&ticks, seat)
-                } else {
-                    vec![Reading::uniform(); ticks.len() + 1]
-                };
-                let info = ObserverInfo {
-                    mode: setup.protocol.observer.to_string(),
-                    level,
-                    seat,
-                    same_as_robot_belief: recorded,
-                };
-                (
-                    series,
-                    Some(info),
-                    Cost {
-                        solves: 0,
-                        cache_hits: 0,
-                        wall_s: 0.0,
-                    },
-                )
-            }
+            (None, LsmdpSource::Recorded(_)) => (recorded_readings(&ticks, target.other()), Cost::NONE),
+            (None, _) => (vec![Reading::uniform(); ticks.len() + 1], Cost::NONE),
         };
-        let observer_info = match (model, observer_info, observer) {
-            (Model::Lsmdp, None, Some(_)) => Some(ObserverInfo {
-                mode: setup.protocol.observer.to_string(),
-                level: match lsmdp_source(&setup.protocol, target, levels)? {
-                    LsmdpSource::Run(l) | LsmdpSource::Recorded(l) | LsmdpSource::Uniform(l) => l,
-                },
-                seat: target.other(),
-                same_as_robot_belief: false,
-            }),
-            (_, info, _) => info,
-        };
-        records.push(make_record(unit, &info, target, model, observer_info, &readings, cost));
+        let observer_info = (model == Model::Lsmdp).then(|| ObserverInfo {
+            mode: setup.protocol.observer.to_string(),
+            level: source.level(),
+            seat: target.other(),
+            same_as_robot_belief: matches!(source, LsmdpSource::Recorded(_)),
+        });
+        records.push(make_record(unit, &info, target, model, observer_info, &series, cost));
     }
     Ok((info, records))
 }

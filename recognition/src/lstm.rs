@@ -175,12 +175,12 @@ impl Classifier {
 
     /// Weights saved by [`Classifier::save`].
     pub fn load(path: &Path, hidden: usize) -> Result<Classifier, String> {
+        // Loading sets the values of the variables the model is built over.
         let mut model = Classifier::new(hidden, 0)?;
         model
             .vars
             .load(path)
             .map_err(|e| format!("{}: not LSTM weights of hidden width {hidden}: {e}", path.display()))?;
-        model = Classifier::over(model.vars, hidden)?;
         Ok(model)
     }
 

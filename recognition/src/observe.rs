@@ -7,6 +7,7 @@
 //! ([`agents::SocialRobot::infer`]); inverse planning is the flat Bayesian
 //! observer of §4. Both read out a [`Reading`] after every tick.
 
+use agents::belief::bayes_update;
 use agents::hypothesis::GOAL_PAIRS;
 use agents::{BeliefNode, Marginals, PlannerConfig, SocialRobot, SolveService};
 use solver::reward::MOVE_COST;
@@ -241,15 +242,6 @@ impl IpObserver {
     }
 }
 
-/// Multiplies `probs` by `likelihood + floor` and normalises (DESIGN.md §6).
-fn bayes(probs: &mut [f64], likelihoods: impl Iterator<Item = f64>) {
-    for (p, l) in probs.iter_mut().zip(likelihoods) {
-        *p *= l + agents::belief::LIKELIHOOD_FLOOR;
-    }
-    let total: f64 = probs.iter().sum();
-    probs.iter_mut().for_each(|p| *p /= total);
-}
-
 impl Observer for IpObserver {
     fn before(&mut self, solver: &mut dyn SolveService, state: u32) -> Result<(), SolveError> {
         let (k, m) = (self.target, 1 - self.target);
@@ -308,14 +300,14 @@ impl Observer for IpObserver {
         let (k, m) = (self.target, 1 - self.target);
         if !defaulted[m] {
             let a = actions[m].index();
-            bayes(
+            bayes_update(
                 &mut self.partner_goals,
                 self.partner_policy.iter().map(|p| f64::from(p[a])),
             );
         }
         if !defaulted[k] {
             let a = actions[k].index();
-            bayes(&mut self.probs, self.policy.iter().map(|p| f64::from(p[a])));
+            bayes_update(&mut self.probs, self.policy.iter().map(|p| f64::from(p[a])));
         }
     }
 

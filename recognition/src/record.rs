@@ -173,6 +173,15 @@ pub struct Cost {
     pub wall_s: f64,
 }
 
+impl Cost {
+    /// Nothing solved, no time: a record read off another record.
+    pub const NONE: Cost = Cost {
+        solves: 0,
+        cache_hits: 0,
+        wall_s: 0.0,
+    };
+}
+
 /// One record.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -4,7 +4,7 @@
 
 use agents::play::play_tick;
 use agents::{PlannerConfig, SocialRobot};
-use recognition::experiment::{belief_arrays, recorded_readings};
+use recognition::experiment::{belief_arrays, episode_states, recorded_readings};
 use recognition::observe::{IpObserver, LsmdpObserver, Observer, Rows};
 use recognition::protocol::{IpVariant, Robot};
 use solver::{CpuBackend, Solver};
@@ -33,10 +33,9 @@ fn the_matched_observer_of_red_is_yellows_recorded_belief_bit_for_bit() {
     let mut observer = LsmdpObserver::new(Robot::Red, 2, config);
     let recorded = recorded_readings(&ticks, Robot::Yellow);
     assert_eq!(observer.reading(), recorded[0], "the uniform prior at t = 0");
-    for (t, tick) in ticks.iter().enumerate() {
-        let xy = [0, 1, 2, 3].map(|i| [i64::from(tick.state[2 * i]), i64::from(tick.state[2 * i + 1])]);
-        let state = layout.index(&layout.state_from_xy(xy).unwrap());
-        observer.before(&mut own, state).unwrap();
+    let states = episode_states(&layout, &ticks).unwrap();
+    for (t, (tick, state)) in ticks.iter().zip(&states).enumerate() {
+        observer.before(&mut own, layout.index(state)).unwrap();
         observer.after(tick.actions.map(|a| Action::from_index(a).unwrap()), tick.defaulted);
         let m = observer.marginals();
         let belief = tick.beliefs[0].as_ref().unwrap();
