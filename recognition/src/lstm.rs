@@ -1,20 +1,24 @@
 //! The LSTM baseline (RECOGNITION.md §4, the site's "cue based model"):
-//! per-tick trajectory features into an LSTM (candle-nn, CPU), its last
-//! hidden state decoded into the five types. Ungrounded: one answer per
-//! video and target. Trained on episodes of random scenarios that are none
-//! of the test scenarios; fold `(id − 1) mod folds = 0` of them is held out.
+//! per-tick trajectory features into an LSTM (written out by hand, CPU),
+//! its last hidden state decoded into the five types. Ungrounded: one
+//! answer per video and target. Trained on episodes of random scenarios
+//! that are none of the test scenarios; fold `(id − 1) mod folds = 0` of
+//! them is held out.
+
+mod adam;
+mod net;
+mod safetensors;
 
 use std::collections::VecDeque;
 use std::path::Path;
 
-use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::rnn::{LSTM, LSTMConfig, RNN, lstm};
-use candle_nn::{Linear, Module, Optimizer, VarBuilder, VarMap};
+use rayon::prelude::*;
 use world::entity::Landmark;
 use world::{Action, Cell, Goal, Layout, State};
 
 use crate::protocol::LstmSettings;
 use crate::stimuli::Rng;
+use net::{CLASSES, Parts};
 
 /// Features per tick: per robot (target first) its position, its distances
 /// to the three landmarks and two objects, and whether it stands next to
@@ -26,11 +30,6 @@ pub const BATCH: usize = 32;
 
 /// Gradients are scaled down to this global norm at most.
 pub const CLIP_NORM: f64 = 1.0;
-
-/// A failure of the tensor library, as one line.
-fn tensor_error(e: candle_core::Error) -> String {
-    format!("LSTM: {e}")
-}
 
 /// Shortest robot paths on a layout (landmarks are walls, objects ignored).
 pub struct Paths {
@@ -133,128 +132,157 @@ pub struct Example {
     pub label: u32,
 }
 
-/// The classifier: LSTM 23 → hidden, linear hidden → 5.
+/// The classifier: LSTM 23 → hidden, linear hidden → 5, its parameters
+/// flat in the order of [`Classifier::parameters_mut`].
 pub struct Classifier {
-    vars: VarMap,
-    lstm: LSTM,
-    out: Linear,
+    hidden: usize,
+    params: Vec<f32>,
 }
 
 impl Classifier {
     /// Fresh weights, uniform in ±1/√hidden (PyTorch's rule), from `seed`.
     pub fn new(hidden: usize, seed: u64) -> Result<Classifier, String> {
-        let vars = VarMap::new();
+        if hidden == 0 {
+            return Err("LSTM: a hidden width of 0".into());
+        }
         let mut rng = Rng::new(seed);
         let bound = 1.0 / (hidden as f64).sqrt();
-        let shapes: [(&str, Vec<usize>); 6] = [
-            ("lstm.weight_ih_l0", vec![4 * hidden, FEATURES]),
-            ("lstm.weight_hh_l0", vec![4 * hidden, hidden]),
-            ("lstm.bias_ih_l0", vec![4 * hidden]),
-            ("lstm.bias_hh_l0", vec![4 * hidden]),
-            ("out.weight", vec![5, hidden]),
-            ("out.bias", vec![5]),
-        ];
-        {
-            let mut data = vars.data().lock().expect("the var map is not shared yet");
-            for (name, shape) in shapes {
-                let len: usize = shape.iter().product();
-                let values: Vec<f32> = (0..len).map(|_| ((rng.unit() * 2.0 - 1.0) * bound) as f32).collect();
-                let t = Tensor::from_vec(values, shape, &Device::Cpu).map_err(tensor_error)?;
-                data.insert(name.to_string(), Var::from_tensor(&t).map_err(tensor_error)?);
-            }
-        }
-        Classifier::over(vars, hidden)
+        let len = net::tensors(hidden)
+            .iter()
+            .map(|(_, shape)| shape.iter().product::<usize>())
+            .sum();
+        let params = (0..len).map(|_| ((rng.unit() * 2.0 - 1.0) * bound) as f32).collect();
+        Ok(Classifier { hidden, params })
     }
 
-    fn over(vars: VarMap, hidden: usize) -> Result<Classifier, String> {
-        let vb = VarBuilder::from_varmap(&vars, DType::F32, &Device::Cpu);
-        let lstm = lstm(FEATURES, hidden, LSTMConfig::default(), vb.pp("lstm")).map_err(tensor_error)?;
-        let out = candle_nn::linear(hidden, 5, vb.pp("out")).map_err(tensor_error)?;
-        Ok(Classifier { vars, lstm, out })
-    }
-
-    /// Weights saved by [`Classifier::save`].
+    /// Weights saved by [`Classifier::save`] for hidden width `hidden`.
     pub fn load(path: &Path, hidden: usize) -> Result<Classifier, String> {
-        // Loading sets the values of the variables the model is built over.
-        let mut model = Classifier::new(hidden, 0)?;
-        model
-            .vars
-            .load(path)
-            .map_err(|e| format!("{}: not LSTM weights of hidden width {hidden}: {e}", path.display()))?;
-        Ok(model)
+        let mismatch = |e: String| format!("{}: not LSTM weights of hidden width {hidden}: {e}", path.display());
+        let mut found = safetensors::read(path)?;
+        let mut params = Vec::new();
+        for (name, shape) in net::tensors(hidden) {
+            let at = found
+                .iter()
+                .position(|t| t.name == name)
+                .ok_or_else(|| mismatch(format!("no tensor {name}")))?;
+            let tensor = found.swap_remove(at);
+            if tensor.shape != shape {
+                return Err(mismatch(format!("{name} has shape {:?}, not {shape:?}", tensor.shape)));
+            }
+            params.extend(tensor.data);
+        }
+        if let Some(extra) = found.first() {
+            return Err(mismatch(format!("an unknown tensor {}", extra.name)));
+        }
+        Ok(Classifier { hidden, params })
     }
 
     /// Writes the weights as safetensors.
     pub fn save(&self, path: &Path) -> Result<(), String> {
-        self.vars
-            .save(path)
-            .map_err(|e| format!("{}: cannot write the LSTM weights: {e}", path.display()))
+        let mut rest = self.params.as_slice();
+        let tensors = net::tensors(self.hidden);
+        let parts: Vec<(&str, &[usize], &[f32])> = tensors
+            .iter()
+            .map(|(name, shape)| {
+                let (data, tail) = rest.split_at(shape.iter().product());
+                rest = tail;
+                (*name, shape.as_slice(), data)
+            })
+            .collect();
+        safetensors::write(path, &parts).map_err(|e| format!("{}: cannot write the LSTM weights: {e}", path.display()))
     }
 
-    /// The logits after every step of a padded batch `[B, L, 23]`: `[B, L, 5]`.
-    fn logits_per_step(&self, input: &Tensor) -> candle_core::Result<Tensor> {
-        let states = self.lstm.seq(input)?;
-        let hidden = self.lstm.states_to_tensor(&states)?;
-        self.out.forward(&hidden)
+    /// The parameters, flat: the tensors of the weights file (`lstm.weight_ih_l0`
+    /// `[4H, 23]`, `lstm.weight_hh_l0` `[4H, H]`, `lstm.bias_ih_l0` `[4H]`,
+    /// `lstm.bias_hh_l0` `[4H]`, `out.weight` `[5, H]`, `out.bias` `[5]`;
+    /// gates in PyTorch's order i, f, g, o) one after another, row-major.
+    /// Writable so that a test can check [`Classifier::loss_and_gradients`]
+    /// against finite differences.
+    pub fn parameters_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+
+    /// The weights in f64, which the arithmetic runs in.
+    fn weights(&self) -> Vec<f64> {
+        self.params.iter().map(|&p| f64::from(p)).collect()
     }
 
     /// The softmax after each prefix `s_0..s_t` of one sequence, t = 0..len−1.
     pub fn predict(&self, steps: &[[f32; FEATURES]]) -> Result<Vec<[f64; 5]>, String> {
-        let input = batch_tensor(&[steps]).map_err(tensor_error)?;
-        let logits = self.logits_per_step(&input).map_err(tensor_error)?;
-        let probs = candle_nn::ops::softmax_last_dim(&logits).map_err(tensor_error)?;
-        let rows: Vec<Vec<Vec<f32>>> = probs.to_vec3().map_err(tensor_error)?;
-        Ok(rows[0]
-            .iter()
-            .map(|r| {
-                let row: [f64; 5] = std::array::from_fn(|i| f64::from(r[i]));
-                let total: f64 = row.iter().sum();
-                row.map(|x| x / total)
-            })
+        let weights = self.weights();
+        let w = Parts::of(&weights, self.hidden);
+        let trace = net::forward(&w, self.hidden, steps);
+        Ok((1..=steps.len())
+            .map(|t| log_softmax(&net::logits(&w, trace.state(t))).map(f64::exp))
             .collect())
     }
 
-    /// The logits at each example's last step.
-    fn logits(&self, examples: &[&Example]) -> candle_core::Result<Tensor> {
-        let steps: Vec<&[[f32; FEATURES]]> = examples.iter().map(|e| e.steps.as_slice()).collect();
-        let input = batch_tensor(&steps)?;
-        let per_step = self.logits_per_step(&input)?;
-        let longest = input.dim(1)?;
-        let mut mask = vec![0f32; examples.len() * longest];
-        for (b, e) in examples.iter().enumerate() {
-            mask[b * longest + e.steps.len() - 1] = 1.0;
-        }
-        let mask = Tensor::from_vec(mask, (examples.len(), longest, 1), &Device::Cpu)?;
-        per_step.broadcast_mul(&mask)?.sum(1)
-    }
-
-    /// Top-1 accuracy on `examples`.
+    /// Top-1 accuracy on `examples` (by the logits at each one's last step).
     pub fn accuracy(&self, examples: &[Example]) -> Result<f64, String> {
         if examples.is_empty() {
             return Ok(f64::NAN);
         }
-        let mut right = 0usize;
-        for chunk in examples.chunks(256) {
-            let refs: Vec<&Example> = chunk.iter().collect();
-            let logits = self.logits(&refs).map_err(tensor_error)?;
-            let best: Vec<u32> = logits.argmax(1).and_then(|t| t.to_vec1()).map_err(tensor_error)?;
-            right += best.iter().zip(chunk).filter(|(b, e)| **b == e.label).count();
-        }
+        let weights = self.weights();
+        let w = Parts::of(&weights, self.hidden);
+        let right = examples
+            .par_iter()
+            .filter(|e| {
+                let trace = net::forward(&w, self.hidden, &e.steps);
+                let logits = net::logits(&w, trace.state(e.steps.len()));
+                // The first of equal maxima.
+                let best = (0..CLASSES).fold(0, |b, k| if logits[k] > logits[b] { k } else { b });
+                best == e.label as usize
+            })
+            .count();
         Ok(right as f64 / examples.len() as f64)
+    }
+
+    /// The training loss on `batch` — the mean cross-entropy of the logits
+    /// at each example's last step (labels below 5) — and its gradient by
+    /// [`Classifier::parameters_mut`], backpropagated through time. What
+    /// [`train`] descends; public for the gradient check.
+    pub fn loss_and_gradients(&self, batch: &[&Example]) -> (f64, Vec<f64>) {
+        let weights = self.weights();
+        let w = Parts::of(&weights, self.hidden);
+        let scale = 1.0 / batch.len().max(1) as f64;
+        // Per example in parallel, summed in batch order: the same bits for any thread count.
+        let each: Vec<(f64, Vec<f64>)> = batch
+            .par_iter()
+            .map(|e| {
+                let trace = net::forward(&w, self.hidden, &e.steps);
+                let logits = net::logits(&w, trace.state(e.steps.len()));
+                let log_p = log_softmax(&logits);
+                let label = e.label as usize;
+                // d(−log p_label)/d logits = p − onehot(label), ÷ the batch size for the mean.
+                let mut d_logits = log_p.map(f64::exp);
+                d_logits[label] -= 1.0;
+                let d_logits = d_logits.map(|d| d * scale);
+                let mut grad = vec![0.0; weights.len()];
+                net::backward(
+                    &w,
+                    &trace,
+                    &e.steps,
+                    &d_logits,
+                    &mut Parts::of_mut(&mut grad, self.hidden),
+                );
+                (-log_p[label], grad)
+            })
+            .collect();
+        let mut loss = 0.0;
+        let mut grad = vec![0.0; weights.len()];
+        for (l, g) in each {
+            loss += l * scale;
+            grad.iter_mut().zip(g).for_each(|(a, b)| *a += b);
+        }
+        (loss, grad)
     }
 }
 
-/// Pads sequences with zeros into one `[B, L, 23]` tensor.
-fn batch_tensor(sequences: &[&[[f32; FEATURES]]]) -> candle_core::Result<Tensor> {
-    let longest = sequences.iter().map(|s| s.len()).max().unwrap_or(1);
-    let mut data = vec![0f32; sequences.len() * longest * FEATURES];
-    for (b, s) in sequences.iter().enumerate() {
-        for (t, row) in s.iter().enumerate() {
-            let at = (b * longest + t) * FEATURES;
-            data[at..at + FEATURES].copy_from_slice(row);
-        }
-    }
-    Tensor::from_vec(data, (sequences.len(), longest, FEATURES), &Device::Cpu)
+/// The log of the softmax of `logits`, without overflow.
+fn log_softmax(logits: &[f64; CLASSES]) -> [f64; CLASSES] {
+    let top = logits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let log_total = logits.iter().map(|x| (x - top).exp()).sum::<f64>().ln() + top;
+    logits.map(|x| x - log_total)
 }
 
 /// One line of the training curve.
@@ -280,6 +308,9 @@ pub fn train(
     every: usize,
     report: &mut dyn FnMut(&EpochReport),
 ) -> Result<Classifier, String> {
+    if let Some(e) = examples.iter().find(|e| e.label as usize >= CLASSES) {
+        return Err(format!("LSTM: label {} is not one of the {CLASSES} types", e.label));
+    }
     let folds = settings.folds.max(1);
     let (held, trained): (Vec<Example>, Vec<Example>) = examples
         .iter()
@@ -288,23 +319,8 @@ pub fn train(
     if trained.is_empty() {
         return Err("LSTM: no training examples (every scored slot fell in the held-out fold)".into());
     }
-    let model = Classifier::new(settings.hidden, settings.seed)?;
-    let mut vars: Vec<(String, Var)> = model
-        .vars
-        .data()
-        .lock()
-        .expect("the var map is not shared")
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    vars.sort_by(|a, b| a.0.cmp(&b.0));
-    let vars: Vec<Var> = vars.into_iter().map(|(_, v)| v).collect();
-    let params = candle_nn::ParamsAdamW {
-        lr: settings.lr,
-        weight_decay: 0.0,
-        ..Default::default()
-    };
-    let mut adam = candle_nn::AdamW::new(vars.clone(), params).map_err(tensor_error)?;
+    let mut model = Classifier::new(settings.hidden, settings.seed)?;
+    let mut adam = adam::Adam::new(model.params.len(), settings.lr);
     let mut rng = Rng::new(settings.seed ^ 0x5348_5546);
     let mut order: Vec<usize> = (0..trained.len()).collect();
     for epoch in 1..=settings.epochs {
@@ -315,31 +331,13 @@ pub fn train(
         let mut batches = 0usize;
         for chunk in order.chunks(BATCH) {
             let batch: Vec<&Example> = chunk.iter().map(|&i| &trained[i]).collect();
-            let mut step = || -> candle_core::Result<f64> {
-                let logits = model.logits(&batch)?;
-                let labels: Vec<u32> = batch.iter().map(|e| e.label).collect();
-                let labels = Tensor::from_vec(labels, batch.len(), &Device::Cpu)?;
-                let loss = candle_nn::loss::cross_entropy(&logits, &labels)?;
-                let mut grads = loss.backward()?;
-                let mut norm2 = 0.0;
-                for v in &vars {
-                    if let Some(g) = grads.get(v) {
-                        norm2 += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
-                    }
-                }
-                let norm = norm2.sqrt();
-                if norm > CLIP_NORM {
-                    for v in &vars {
-                        if let Some(g) = grads.get(v) {
-                            let scaled = (g * (CLIP_NORM / norm))?;
-                            grads.insert(v, scaled);
-                        }
-                    }
-                }
-                adam.step(&grads)?;
-                loss.to_scalar::<f32>().map(f64::from)
-            };
-            loss_sum += step().map_err(tensor_error)?;
+            let (loss, mut grad) = model.loss_and_gradients(&batch);
+            let norm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+            if norm > CLIP_NORM {
+                grad.iter_mut().for_each(|g| *g *= CLIP_NORM / norm);
+            }
+            adam.step(&mut model.params, &grad);
+            loss_sum += loss;
             batches += 1;
         }
         if epoch % every.max(1) == 0 || epoch == settings.epochs {
