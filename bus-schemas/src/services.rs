@@ -57,7 +57,7 @@ impl fmt::Display for BusError {
 
 impl std::error::Error for BusError {}
 
-fn fail(what: &str) -> impl Fn(&dyn fmt::Debug) -> BusError + '_ {
+pub(crate) fn fail(what: &str) -> impl Fn(&dyn fmt::Debug) -> BusError + '_ {
     move |e| BusError(format!("{what}: {e:?}"))
 }
 
@@ -84,7 +84,7 @@ struct Wake {
 
 /// The run's wake-up event service: one for the whole run, every process a
 /// listener and a notifier (a load test has up to 24 clients and 4 rogues).
-const WAKE: &str = "lsmdp/control/wake";
+pub(crate) const WAKE: &str = "lsmdp/control/wake";
 
 /// How long a wait lasts at most when nothing wakes it: what a process that
 /// does not notify (a test's rogue publisher, a history handed to a late
@@ -179,7 +179,7 @@ const NODE_FILE_SUFFIXES: [&str; 3] = [".node_monitor_context", ".node_monitor_o
 
 /// iceoryx2's own directory (its default configuration): services, nodes,
 /// and its root (event sockets).
-fn iceoryx2_dirs() -> [std::path::PathBuf; 3] {
+pub(crate) fn iceoryx2_dirs() -> [std::path::PathBuf; 3] {
     let config = Config::default();
     let path = |p: iceoryx2::prelude::Path| std::path::PathBuf::from(p.to_string());
     [
@@ -200,7 +200,7 @@ fn is_run_record(name: &str, prefix: &str) -> bool {
 }
 
 /// Whether the entry is a file (or a socket) of this user's, not a folder.
-fn owned_file(entry: &std::fs::DirEntry) -> bool {
+pub(crate) fn owned_file(entry: &std::fs::DirEntry) -> bool {
     use std::os::unix::fs::MetadataExt;
     let me = std::fs::metadata("/proc/self").map(|m| m.uid());
     entry
@@ -252,7 +252,7 @@ fn keep_to_owner(prefix: &str) {
 /// Whether `name`, in `/dev/shm`, is one of the files iceoryx2 makes for the
 /// run with `prefix`: the run's file prefix, a hexadecimal hash, then
 /// iceoryx2's own parts and endings.
-fn is_run_file(name: &str, prefix: &str) -> bool {
+pub(crate) fn is_run_file(name: &str, prefix: &str) -> bool {
     let Some(rest) = name.strip_prefix(&file_prefix(prefix)) else {
         return false;
     };
@@ -260,13 +260,19 @@ fn is_run_file(name: &str, prefix: &str) -> bool {
     hash >= 16 && FILE_SUFFIXES.iter().any(|s| rest.ends_with(s))
 }
 
+/// The iceoryx2 configuration of the run with `prefix`: the defaults, not a
+/// config file (every process of a run must agree), under the run's prefix.
+pub(crate) fn run_config(prefix: &str) -> Result<Config, BusError> {
+    parse_prefix(prefix).map_err(BusError)?;
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
+    Ok(config)
+}
+
 impl Bus {
     /// Joins the bus of the run with `prefix` (see [`parse_prefix`]) as the process `name`.
     pub fn join(prefix: &str, name: &str) -> Result<Bus, BusError> {
-        parse_prefix(prefix).map_err(BusError)?;
-        // The defaults, not a config file: every process of a run must agree.
-        let mut config = Config::default();
-        config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
+        let config = run_config(prefix)?;
         let node_name = NodeName::new(name).map_err(|e| fail("node name")(&e))?;
         termination_flag();
         let node = NodeBuilder::new()
@@ -504,18 +510,18 @@ impl Bus {
 // A restarted process adds a publisher before the dead one is cleaned up, and
 // tests add rogue publishers, so every service allows several.
 
-const WORLD_STATE: (&str, usize, usize, usize) = ("lsmdp/world/state", MAX_HISTORY, MAX_HISTORY, 4);
-const HELLO: (&str, usize, usize, usize) = ("lsmdp/control/hello", 64, 64, 32);
-const COMMAND: (&str, usize, usize, usize) = ("lsmdp/control/command", 0, 16, 4);
-const SOLVER_STATS: (&str, usize, usize, usize) = ("lsmdp/solver/stats", 1, 16, 4);
-const SOLVE: &str = "lsmdp/solver/solve";
-const TABLE: &str = "lsmdp/solver/table";
+pub(crate) const WORLD_STATE: (&str, usize, usize, usize) = ("lsmdp/world/state", MAX_HISTORY, MAX_HISTORY, 4);
+pub(crate) const HELLO: (&str, usize, usize, usize) = ("lsmdp/control/hello", 64, 64, 32);
+pub(crate) const COMMAND: (&str, usize, usize, usize) = ("lsmdp/control/command", 0, 16, 4);
+pub(crate) const SOLVER_STATS: (&str, usize, usize, usize) = ("lsmdp/solver/stats", 1, 16, 4);
+pub(crate) const SOLVE: &str = "lsmdp/solver/solve";
+pub(crate) const TABLE: &str = "lsmdp/solver/table";
 
-fn action(robot: usize) -> (String, usize, usize, usize) {
+pub(crate) fn action(robot: usize) -> (String, usize, usize, usize) {
     (format!("lsmdp/world/action/{robot}"), 0, 64, 8)
 }
 
-fn telemetry(robot: usize) -> (String, usize, usize, usize) {
+pub(crate) fn telemetry(robot: usize) -> (String, usize, usize, usize) {
     (format!("lsmdp/agent/telemetry/{robot}"), 1, 64, 8)
 }
 

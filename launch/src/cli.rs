@@ -9,6 +9,8 @@ use clap::Subcommand;
 use world::Layout;
 
 use crate::{bench_cmd, clean_cmd, loadtest_cmd, play_cmd, run_cmd, scenarios_cmd, soak_cmd, solve_cmd, world_cmd};
+#[cfg(feature = "view")]
+use crate::{record_cmd, render_cmd, topic_cmd, view_cmd};
 
 /// Linear Social MDPs: robots that help, hinder, compete, coerce and trade.
 #[derive(clap::Parser)]
@@ -47,6 +49,23 @@ enum Command {
     Eval(crate::eval_cmd::EvalCommand),
     /// Episodes with one process killed at a random moment each, checked against the undisturbed record.
     Soak(soak_cmd::SoakArgs),
+    #[cfg(feature = "view")]
+    /// Draw a record as an animated GIF (or one PNG per tick).
+    Render(render_cmd::RenderArgs),
+    #[cfg(feature = "view")]
+    /// Open a record, or a live run, in the web viewer (a local page).
+    View(view_cmd::ViewArgs),
+    #[cfg(feature = "view")]
+    /// Records: convert between JSON Lines and MCAP.
+    #[command(subcommand)]
+    Record(record_cmd::RecordCommand),
+    #[cfg(feature = "view")]
+    /// A live run's topics: list them, echo one, time one.
+    #[command(subcommand)]
+    Topic(topic_cmd::TopicCommand),
+    #[cfg(feature = "view")]
+    /// The runs alive on this machine: prefixes, processes, tick.
+    Runs,
 }
 
 /// The exit code of every rejected input.
@@ -94,6 +113,16 @@ pub fn main() -> ExitCode {
         #[cfg(feature = "eval")]
         Command::Eval(cmd) => crate::eval_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Clean(args) => clean_cmd::run(args),
+        #[cfg(feature = "view")]
+        Command::Render(args) => render_cmd::run(args).map(|()| ExitCode::SUCCESS),
+        #[cfg(feature = "view")]
+        Command::View(args) => view_cmd::run(args).map(|()| ExitCode::SUCCESS),
+        #[cfg(feature = "view")]
+        Command::Record(cmd) => record_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        #[cfg(feature = "view")]
+        Command::Topic(cmd) => topic_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        #[cfg(feature = "view")]
+        Command::Runs => topic_cmd::runs().map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,

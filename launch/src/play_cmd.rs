@@ -26,6 +26,9 @@ pub(crate) struct PlayArgs {
     planner: PlannerArgs,
     #[command(flatten)]
     prune: PruneArgs,
+    #[cfg(feature = "view")]
+    #[command(flatten)]
+    record_format: crate::record_cmd::RecordFormatArg,
 }
 
 pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
@@ -59,10 +62,15 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", args.out.display()))?;
         emit(&progress_line(&tick, &beliefs, tick_start.elapsed().as_secs_f64()))?;
     }
+    drop(record);
+    #[cfg(feature = "view")]
+    let out = args.record_format.finish(&args.out)?;
+    #[cfg(not(feature = "view"))]
+    let out = args.out;
     emit(&format!(
         "done: {ticks} ticks in {:.1} s, record in {}\n",
         started.elapsed().as_secs_f64(),
-        args.out.display()
+        out.display()
     ))?;
     Ok(())
 }

@@ -8,7 +8,11 @@ use world::EpisodeArgs;
 
 use crate::cli::emit;
 use crate::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile, RobotChoice};
+#[cfg(feature = "view")]
+use crate::record_cmd::RecordFormatArg;
 use crate::supervisor::{self, Ending};
+#[cfg(feature = "view")]
+use crate::view_cmd::LiveViewArgs;
 
 /// `lsmdp run` flags.
 #[derive(clap::Args)]
@@ -25,12 +29,8 @@ pub(crate) struct RunArgs {
     /// How long the world waits for each robot's action, in ms.
     #[arg(long, default_value_t = DEFAULT_DEADLINE_MS, value_parser = clap::value_parser!(u64).range(1..))]
     deadline_ms: u64,
-    /// The folder for the record and every process's log.
-    #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
-    out: PathBuf,
-    /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
-    #[arg(long, value_parser = bus_schemas::parse_prefix)]
-    prefix: Option<String>,
+    #[command(flatten)]
+    output: RunOutput,
     /// What plays yellow.
     #[arg(long, value_enum, default_value_t = AgentKind::Social)]
     yellow: AgentKind,
@@ -50,12 +50,26 @@ pub(crate) struct RunArgs {
 pub(crate) struct LaunchArgs {
     /// The launch file.
     file: PathBuf,
+    #[command(flatten)]
+    output: RunOutput,
+}
+
+/// What `run` and `launch` share: where the run writes, its bus, its live
+/// viewer and its record's format.
+#[derive(clap::Args)]
+struct RunOutput {
     /// The folder for the record and every process's log.
     #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
     out: PathBuf,
     /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
     #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: Option<String>,
+    #[cfg(feature = "view")]
+    #[command(flatten)]
+    view: LiveViewArgs,
+    #[cfg(feature = "view")]
+    #[command(flatten)]
+    record_format: RecordFormatArg,
 }
 
 pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
@@ -74,23 +88,48 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let robots =
         [(args.yellow, args.yellow_plan), (args.red, args.red_plan)].map(|(kind, plan)| RobotChoice { kind, plan });
     let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots);
-    finish(supervisor::run(&file, &args.out, args.prefix.as_deref())?, &args.out)
+    args.output.run(&file)
 }
 
 pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     let file = LaunchFile::load(&args.file)?;
-    finish(supervisor::run(&file, &args.out, args.prefix.as_deref())?, &args.out)
+    args.output.run(&file)
 }
 
-fn finish(ending: Ending, out: &std::path::Path) -> anyhow::Result<ExitCode> {
-    match ending {
-        Ending::Completed => {
-            emit(&format!(
-                "lsmdp run: episode complete; record in {}\n",
-                out.join("record.jsonl").display()
-            ))?;
-            Ok(ExitCode::SUCCESS)
+impl RunOutput {
+    fn run(self, file: &LaunchFile) -> anyhow::Result<ExitCode> {
+        let prefix = self.prefix.clone().unwrap_or_else(supervisor::fresh_prefix);
+        let ending = self.supervise(file, &prefix)?;
+        match ending {
+            Ending::Completed => {
+                let record = self.out.join("record.jsonl");
+                #[cfg(feature = "view")]
+                let record = self.record_format.finish(&record)?;
+                emit(&format!(
+                    "lsmdp run: episode complete; record in {}\n",
+                    record.display()
+                ))?;
+                Ok(ExitCode::SUCCESS)
+            }
+            Ending::Interrupted => Ok(ExitCode::from(130)),
         }
-        Ending::Interrupted => Ok(ExitCode::from(130)),
+    }
+
+    /// The run, with the live viewer beside it when `--view` asks.
+    #[cfg(feature = "view")]
+    fn supervise(&self, file: &LaunchFile, prefix: &str) -> anyhow::Result<Ending> {
+        let Some((viewer, mut assembler)) = self.view.start(file, prefix)? else {
+            return supervisor::run(file, &self.out, Some(prefix), &mut ());
+        };
+        emit(&format!("lsmdp run: live viewer at {}\n", viewer.url()))?;
+        let ending = supervisor::run(file, &self.out, Some(prefix), &mut assembler);
+        assembler.end();
+        drop(viewer);
+        ending
+    }
+
+    #[cfg(not(feature = "view"))]
+    fn supervise(&self, file: &LaunchFile, prefix: &str) -> anyhow::Result<Ending> {
+        supervisor::run(file, &self.out, Some(prefix), &mut ())
     }
 }

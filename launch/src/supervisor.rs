@@ -49,8 +49,38 @@ struct Ears {
     telemetry: [Sub<Telemetry>; 2],
 }
 
-/// Runs `file`, writing logs and the record into `out`, on bus `prefix` (or a fresh one).
-pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Result<Ending> {
+/// Something that sees every state and belief message the supervisor
+/// takes in (the live viewer); `()` sees nothing.
+pub trait Watch {
+    /// The world's state of a tick.
+    fn state(&mut self, state: &WorldState);
+    /// Robot `robot`'s belief after a tick.
+    fn telemetry(&mut self, robot: usize, telemetry: &Telemetry);
+}
+
+impl Watch for () {
+    fn state(&mut self, _: &WorldState) {}
+    fn telemetry(&mut self, _: usize, _: &Telemetry) {}
+}
+
+#[cfg(feature = "view")]
+impl Watch for inspect::live::Assembler {
+    fn state(&mut self, state: &WorldState) {
+        inspect::live::Assembler::state(self, state);
+    }
+    fn telemetry(&mut self, robot: usize, telemetry: &Telemetry) {
+        inspect::live::Assembler::telemetry(self, robot, telemetry);
+    }
+}
+
+/// A fresh bus prefix for a run of this process.
+pub fn fresh_prefix() -> String {
+    format!("lsmdp_{}_{}", std::process::id(), unique_suffix())
+}
+
+/// Runs `file`, writing logs and the record into `out`, on bus `prefix` (or
+/// a fresh one), showing `watch` what passes.
+pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn Watch) -> anyhow::Result<Ending> {
     file.check().map_err(|e| anyhow!("launch file: {e}"))?;
     let episode = file.episode.resolve().map_err(|e| anyhow!("{e}"))?;
     // A bad plan file is bad input: refused before anything starts.
@@ -58,10 +88,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         agents::Plan::load(plan, &episode.layout)?;
     }
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the run folder", out.display()))?;
-    let prefix = prefix.map_or_else(
-        || format!("lsmdp_{}_{}", std::process::id(), unique_suffix()),
-        String::from,
-    );
+    let prefix = prefix.map_or_else(fresh_prefix, String::from);
     let reclaimed = Bus::reclaim_dead_runs();
     if reclaimed > 0 {
         eprintln!("lsmdp run: removed {reclaimed} shared-memory files that runs killed earlier left behind");
@@ -69,11 +96,10 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
     let bus = Bus::join(&prefix, "launcher")?;
     // Another run's processes on this prefix (observers, a test's watcher, may be there).
     bus.cleanup_dead_nodes();
-    let running = ["launcher", "world", "solver", "agent-0", "agent-1"];
     let others = bus
         .live_nodes()
         .iter()
-        .filter(|n| running.contains(&n.as_str()))
+        .filter(|n| bus_schemas::introspect::RUN_PROCESSES.contains(&n.as_str()))
         .count()
         - 1;
     if others > 0 {
@@ -89,10 +115,6 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         publisher: bus.command_publisher()?,
         token: bus_schemas::new_run_token(),
     };
-    let bin_dir = std::env::current_exe()?
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default();
     let backend = solver::select::resolve(file.planner.backend);
     let parameters = file.planner.config(Some(&file.pruning)).record_parameters(backend);
     let mut managed: Vec<Managed> = file
@@ -117,7 +139,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>) -> anyhow::Resul
         episode.ticks,
         out.display()
     ))?;
-    let result = supervise(&mut console, &bus, &ears, &commands, &mut managed, &bin_dir, out)
+    let result = supervise(&mut console, &bus, &ears, &commands, &mut managed, out, watch)
         .map_err(|e| anyhow::Error::new(crate::cli::Failed(format!("{e:#}"))));
     let _ = commands.send(BusCommand::STOP);
     stop_all(&mut managed);
@@ -159,9 +181,14 @@ fn supervise(
     ears: &Ears,
     commands: &Orders,
     managed: &mut [Managed],
-    bin_dir: &Path,
     out: &Path,
+    watch: &mut dyn Watch,
 ) -> anyhow::Result<Ending> {
+    let bin_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let bin_dir = bin_dir.as_path();
     for m in managed.iter_mut() {
         spawn(m, bin_dir, out, commands.token)?;
         wait_ready(bus, ears, m, out)?;
@@ -173,7 +200,7 @@ fn supervise(
             console.say("lsmdp run: interrupted; stopping every process\n")?;
             return Ok(Ending::Interrupted);
         }
-        progress.take_in(ears, console)?;
+        progress.take_in(ears, console, watch)?;
         for m in managed.iter_mut() {
             let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() else {
                 continue;
@@ -182,7 +209,7 @@ fn supervise(
             if status.success() {
                 // Robots and the solver end by themselves when the episode does.
                 if m.spec.kind == Kind::World {
-                    progress.take_in(ears, console)?;
+                    progress.take_in(ears, console, watch)?;
                     progress.flush(console)?;
                     return Ok(Ending::Completed);
                 }
@@ -259,13 +286,15 @@ struct Progress {
 }
 
 impl Progress {
-    fn take_in(&mut self, ears: &Ears, console: &mut Console) -> anyhow::Result<()> {
+    fn take_in(&mut self, ears: &Ears, console: &mut Console, watch: &mut dyn Watch) -> anyhow::Result<()> {
         for (r, sub) in ears.telemetry.iter().enumerate() {
             while let Some(t) = sub.receive()? {
+                watch.telemetry(r, &t);
                 self.beliefs.entry(t.tick).or_default()[r] = Some(*t);
             }
         }
         while let Some(s) = ears.states.receive()? {
+            watch.state(&s);
             self.flush(console)?;
             self.waiting = (s.tick > 0).then_some(*s);
         }

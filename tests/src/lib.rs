@@ -209,3 +209,12 @@ pub fn assert_same_as_play(dir: &Path, out: &Path, play_args: &[&str], what: &st
 pub fn comparable(record: &str) -> Vec<serde_json::Value> {
     world::record::comparable(record).expect("a record")
 }
+
+/// Asserts that `o` is the refusal of bad input: exit 2 and one line on
+/// stderr containing `expected`; `what` says which case, for the failure.
+pub fn assert_refused(o: &Output, expected: &str, what: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+    assert_eq!(err.lines().count(), 1, "{what}: not one line: {err}");
+    assert!(err.contains(expected), "{what}: {err}");
+}

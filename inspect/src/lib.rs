@@ -1,0 +1,18 @@
+//! Seeing a run: a record drawn as frames, an animated GIF or PNGs
+//! (`frame`, `animation`, over `canvas` and its `font`), the web viewer that
+//! replays a record or follows a live run (`viewer`, fed from the bus by
+//! `live`), records as MCAP for Foxglove and the `mcap` tools
+//! (`mcap_record`), and a live run's topics echoed or timed (`topic`).
+//! Everything here only reads: records, or the bus as a subscriber.
+
+pub mod animation;
+pub mod canvas;
+pub mod font;
+pub mod frame;
+pub mod live;
+pub mod mcap_record;
+pub mod recording;
+pub mod topic;
+pub mod viewer;
+
+pub use recording::Recording;

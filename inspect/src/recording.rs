@@ -1,0 +1,143 @@
+//! A record opened to be looked at: its header, its complete ticks and the
+//! layout it was played on. A record cut off by a kill still opens, up to its
+//! last complete tick, and says so; one from a newer format, or a file that
+//! is no record, is refused with the file and line.
+
+use std::path::{Path, PathBuf};
+
+use world::Layout;
+use world::record::{Header, RECORD_VERSION, Tick, WholeRecord};
+
+/// What the built-in default layout is called in a record's header.
+const BUILTIN_SMALL: &str = "built-in small";
+
+/// An episode record read for rendering, viewing or converting.
+#[derive(Clone, Debug)]
+pub struct Recording {
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// The header line.
+    pub header: Header,
+    /// Every complete tick, from tick 0.
+    pub ticks: Vec<Tick>,
+    /// The layout the episode was played on.
+    pub layout: Layout,
+    /// Why the record is shorter than its header says (a run that was
+    /// killed, or one still being written), when it is.
+    pub cut_short: Option<String>,
+}
+
+/// A record's lines without its layout: enough to convert it.
+#[derive(Clone, Debug)]
+pub struct RecordLines {
+    /// The header line.
+    pub header: Header,
+    /// Every complete tick, from tick 0.
+    pub ticks: Vec<Tick>,
+    /// Why the record is shorter than its header says, when it is.
+    pub cut_short: Option<String>,
+}
+
+impl RecordLines {
+    /// Reads the record at `path`: JSON Lines, or MCAP written by
+    /// [`crate::mcap_record`].
+    pub fn read(path: &Path) -> Result<RecordLines, String> {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|e| format!("{name}: cannot read the record: {e}"))?;
+        let text = if bytes.starts_with(crate::mcap_record::MAGIC) {
+            crate::mcap_record::to_jsonl(&bytes, &name)?
+        } else {
+            String::from_utf8(bytes).map_err(|_| format!("{name}: not a record (not UTF-8 text, not MCAP)"))?
+        };
+        RecordLines::parse(&text, &name)
+    }
+
+    /// Parses record `text`; `name` names it in errors.
+    pub fn parse(text: &str, name: &str) -> Result<RecordLines, String> {
+        check_version(text, name)?;
+        let whole = WholeRecord::parse(text, name)?.ok_or_else(|| format!("{name}:1: no whole header line"))?;
+        let planned = whole.header.ticks as usize;
+        let cut_line = whole.bytes < text.len();
+        let cut_short = (cut_line || whole.ticks.len() < planned).then(|| {
+            format!(
+                "{name}: cut short at tick {} of {planned}{}",
+                whole.ticks.len(),
+                if cut_line { " (its last line is incomplete)" } else { "" }
+            )
+        });
+        Ok(RecordLines {
+            header: whole.header,
+            ticks: whole.ticks,
+            cut_short,
+        })
+    }
+
+    /// The record as JSON Lines, one header line then one line per tick.
+    pub fn to_jsonl(&self) -> String {
+        let mut text = serde_json::to_string(&self.header).expect("a header serialises") + "\n";
+        for tick in &self.ticks {
+            text.push_str(&serde_json::to_string(tick).expect("a tick serialises"));
+            text.push('\n');
+        }
+        text
+    }
+}
+
+impl Recording {
+    /// Reads the record at `path`; its layout is `layout` when given, else
+    /// the one its header names. Every state must fit that layout.
+    pub fn open(path: &Path, layout: Option<&Path>) -> Result<Recording, String> {
+        let lines = RecordLines::read(path)?;
+        let layout = match layout {
+            Some(p) => Layout::load(p).map_err(|e| format!("--layout: {e}"))?,
+            None => header_layout(&lines.header, path)?,
+        };
+        let name = path.display();
+        for (k, tick) in lines.ticks.iter().enumerate() {
+            for flat in [tick.state, tick.next_state] {
+                let [x0, y0, x1, y1, xw, yw, xl, yl] = flat.map(i64::from);
+                layout
+                    .state_from_xy([[x0, y0], [x1, y1], [xw, yw], [xl, yl]])
+                    .map_err(|e| format!("{name}:{}: {e} on its layout", k + 2))?;
+            }
+        }
+        Ok(Recording {
+            path: path.to_path_buf(),
+            header: lines.header,
+            ticks: lines.ticks,
+            layout,
+            cut_short: lines.cut_short,
+        })
+    }
+}
+
+/// Refuses a record of a newer format before its lines are read as ours.
+fn check_version(text: &str, name: &str) -> Result<(), String> {
+    let Some(first) = text.lines().next() else {
+        return Err(format!("{name}: empty; not a record"));
+    };
+    let value: serde_json::Value =
+        serde_json::from_str(first).map_err(|e| format!("{name}:1: not a record (not a JSON line: {e})"))?;
+    match value.get("record_version").and_then(serde_json::Value::as_u64) {
+        Some(v) if v > u64::from(RECORD_VERSION) => Err(format!(
+            "{name}:1: record format version {v} is newer than this build's ({RECORD_VERSION})"
+        )),
+        Some(_) => Ok(()),
+        None => Err(format!("{name}:1: not a record header (no record_version)")),
+    }
+}
+
+/// The layout a header names: the built-in small world, a built-in layout by
+/// name, or a file (as given, or beside the record).
+fn header_layout(header: &Header, record: &Path) -> Result<Layout, String> {
+    if header.layout.starts_with(BUILTIN_SMALL) {
+        return Ok(Layout::default_small());
+    }
+    let named = Path::new(&header.layout);
+    let beside = record.parent().map(|d| d.join(named));
+    let path = match beside.filter(|p| !named.is_absolute() && p.exists() && !named.exists()) {
+        Some(p) => p,
+        None => named.to_path_buf(),
+    };
+    Layout::load(&path).map_err(|e| format!("{}: the record's layout: {e} (give it with --layout)", record.display()))
+}

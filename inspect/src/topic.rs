@@ -1,0 +1,191 @@
+//! `lsmdp topic echo` and `lsmdp topic hz`: a subscriber to one topic of a
+//! live run, printing its messages (as Rust values or JSON lines) or their
+//! rate. Like the viewer it only subscribes, so it cannot slow the run.
+
+use std::time::{Duration, Instant};
+
+use bus_schemas::introspect::{Topic, run_is_live};
+use bus_schemas::{ActionMsg, Bus, Command, FALLBACK_POLL, Hello, SolverStatsMsg, Sub, Telemetry, WorldState};
+use serde_json::{Value, json};
+
+/// How long a run may show none of its own processes before we say it has ended.
+const GONE_AFTER: Duration = Duration::from_secs(1);
+
+/// A subscriber to one topic.
+enum Tap {
+    State(Sub<WorldState>),
+    Action(Sub<ActionMsg>),
+    Telemetry(Sub<Telemetry>),
+    Hello(Sub<Hello>),
+    Command(Sub<Command>),
+    Stats(Sub<SolverStatsMsg>),
+}
+
+/// One message: as JSON, and as its Rust value printed.
+pub struct Message {
+    /// The fields, by name.
+    pub json: Value,
+    /// `WorldState { schema: 3, tick: 4, … }`.
+    pub debug: String,
+}
+
+impl Tap {
+    fn open(bus: &Bus, topic: Topic) -> Result<Tap, String> {
+        let e = |e: bus_schemas::BusError| e.to_string();
+        Ok(match topic {
+            Topic::WorldState => Tap::State(bus.world_state_subscriber().map_err(e)?),
+            Topic::Action(r) => Tap::Action(bus.action_subscriber(r).map_err(e)?),
+            Topic::Telemetry(r) => Tap::Telemetry(bus.telemetry_subscriber(r).map_err(e)?),
+            Topic::Hello => Tap::Hello(bus.hello_subscriber().map_err(e)?),
+            Topic::Command => Tap::Command(bus.command_subscriber().map_err(e)?),
+            Topic::SolverStats => Tap::Stats(bus.stats_subscriber().map_err(e)?),
+        })
+    }
+
+    /// The next message waiting, if any.
+    fn next(&self) -> Result<Option<Message>, String> {
+        fn take<T: std::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend>(
+            sub: &Sub<T>,
+            json: fn(&T) -> Value,
+        ) -> Result<Option<Message>, String> {
+            let sample = sub.receive().map_err(|e| format!("cannot receive: {e}"))?;
+            Ok(sample.map(|s| Message {
+                json: json(&s),
+                debug: format!("{:?}", *s),
+            }))
+        }
+        match self {
+            Tap::State(s) => take(s, state_json),
+            Tap::Action(s) => take(
+                s,
+                |m| json!({"schema": m.schema, "robot": m.robot, "tick": m.tick, "action": m.action}),
+            ),
+            Tap::Telemetry(s) => take(s, telemetry_json),
+            Tap::Hello(s) => take(
+                s,
+                |m| json!({"magic": m.magic, "schema": m.schema, "role": m.role, "robot": m.robot, "pid": m.pid}),
+            ),
+            // The run's token stays with the run.
+            Tap::Command(s) => take(s, |m| json!({"schema": m.schema, "command": m.command})),
+            Tap::Stats(s) => take(s, stats_json),
+        }
+    }
+}
+
+fn state_json(m: &WorldState) -> Value {
+    json!({"schema": m.schema, "tick": m.tick, "horizon": m.horizon, "state": m.state,
+        "last_actions": m.last_actions, "defaulted": m.defaulted, "done": m.done})
+}
+
+fn telemetry_json(m: &Telemetry) -> Value {
+    json!({"schema": m.schema, "robot": m.robot, "tick": m.tick, "kind": m.kind, "level": m.level,
+        "has_belief": m.has_belief, "held": m.held, "solves_asked": m.solves_asked,
+        "solves_cached": m.solves_cached, "goals": m.goals, "interactions": m.interactions})
+}
+
+fn stats_json(m: &SolverStatsMsg) -> Value {
+    json!({"schema": m.schema, "batches": m.batches, "requests": m.requests, "cached": m.cached,
+        "errors": m.errors, "sweeps": m.sweeps, "evicted": m.evicted, "table_bytes": m.table_bytes,
+        "last_batch_ms": m.last_batch_ms, "backups": m.backups, "busy": m.busy,
+        "abandoned": m.abandoned, "queued": m.queued})
+}
+
+/// A subscription to `topic` on the live run with `prefix`.
+pub struct Subscription {
+    bus: Bus,
+    tap: Tap,
+    prefix: String,
+    alone_since: Option<Instant>,
+}
+
+impl Subscription {
+    /// Joins the run on `prefix` (refused when no process of it lives) and
+    /// subscribes to `topic`.
+    pub fn open(prefix: &str, topic: Topic, role: &str) -> Result<Subscription, String> {
+        if !run_is_live(prefix) {
+            return Err(format!("no live run on bus prefix {prefix} (`lsmdp runs` lists them)"));
+        }
+        let bus = Bus::join(prefix, &format!("{role}-{}", std::process::id())).map_err(|e| e.to_string())?;
+        let tap = Tap::open(&bus, topic)?;
+        Ok(Subscription {
+            bus,
+            tap,
+            prefix: prefix.to_string(),
+            alone_since: None,
+        })
+    }
+
+    /// The messages that came in the next moment; `None` once the run has
+    /// ended (none of its own processes lives) or this process is asked to stop.
+    pub fn poll(&mut self) -> Result<Option<Vec<Message>>, String> {
+        if !self.bus.wait(FALLBACK_POLL) {
+            return Ok(None);
+        }
+        let mut got = Vec::new();
+        while let Some(m) = self.tap.next()? {
+            got.push(m);
+        }
+        if !got.is_empty() || run_is_live(&self.prefix) {
+            self.alone_since = None;
+        } else if self.alone_since.get_or_insert_with(Instant::now).elapsed() > GONE_AFTER {
+            return Ok(None);
+        }
+        Ok(Some(got))
+    }
+}
+
+/// Rates of a topic over windows of time, as `ros2 topic hz` prints them.
+pub struct Rate {
+    window: Duration,
+    started: Instant,
+    count: u64,
+    total: u64,
+    first: Option<Instant>,
+}
+
+impl Rate {
+    /// Rates over windows of `window`.
+    pub fn new(window: Duration) -> Rate {
+        Rate {
+            window,
+            started: Instant::now(),
+            count: 0,
+            total: 0,
+            first: None,
+        }
+    }
+
+    /// Counts `n` messages; at the end of a window, its line.
+    pub fn count(&mut self, n: usize) -> Option<String> {
+        if n > 0 {
+            self.first.get_or_insert_with(Instant::now);
+        }
+        self.count += n as u64;
+        self.total += n as u64;
+        let elapsed = self.started.elapsed();
+        if elapsed < self.window {
+            return None;
+        }
+        let line = format!(
+            "{:.2} Hz over the last {:.1} s ({} messages; {} in all)",
+            self.count as f64 / elapsed.as_secs_f64(),
+            elapsed.as_secs_f64(),
+            self.count,
+            self.total
+        );
+        self.started = Instant::now();
+        self.count = 0;
+        Some(line)
+    }
+
+    /// The mean rate since the first message, for the closing line.
+    pub fn summary(&self) -> String {
+        let seconds = self.first.map_or(0.0, |f| f.elapsed().as_secs_f64());
+        let rate = if seconds > 0.0 {
+            self.total as f64 / seconds
+        } else {
+            0.0
+        };
+        format!("{} messages, {rate:.2} Hz on average", self.total)
+    }
+}
