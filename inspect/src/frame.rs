@@ -189,7 +189,7 @@ fn belief_column(canvas: &mut Canvas, x: usize, y: usize, r: usize, level: u8, b
         for (kind, ink) in InteractionKind::ALL.iter().zip(KIND_INK) {
             let p = dist.get(kind.name()).copied().unwrap_or(0.0);
             let (from, to) = (filled(at, BAR), filled(at + p, BAR));
-            canvas.fill(bar_x + from, row, to - from, font::HEIGHT, ink);
+            canvas.fill(bar_x + from, row, to.saturating_sub(from), font::HEIGHT, ink);
             at += p;
         }
     }

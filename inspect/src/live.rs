@@ -23,6 +23,8 @@ const LAST_BELIEFS_GRACE: Duration = Duration::from_secs(2);
 pub struct Assembler {
     layout: Layout,
     feed: Arc<Feed>,
+    /// Ticks past this are not taken in (a rogue or broken publisher's).
+    most_ticks: u32,
     states: BTreeMap<u32, WorldState>,
     telemetry: BTreeMap<u32, [Option<Telemetry>; 2]>,
     /// The horizon, once the world said the episode is over.
@@ -32,11 +34,13 @@ pub struct Assembler {
 }
 
 impl Assembler {
-    /// Fills `feed` with ticks played on `layout`.
-    pub fn new(layout: Layout, feed: Arc<Feed>) -> Assembler {
+    /// Fills `feed` with the ticks, at most `most_ticks`, of an episode
+    /// played on `layout`.
+    pub fn new(layout: Layout, feed: Arc<Feed>, most_ticks: u32) -> Assembler {
         Assembler {
             layout,
             feed,
+            most_ticks,
             states: BTreeMap::new(),
             telemetry: BTreeMap::new(),
             done: None,
@@ -46,7 +50,7 @@ impl Assembler {
 
     /// Takes in the world's state of a tick.
     pub fn state(&mut self, s: &WorldState) {
-        if s.schema != SCHEMA_VERSION {
+        if s.schema != SCHEMA_VERSION || s.tick > s.horizon || s.horizon > self.most_ticks {
             return;
         }
         self.states.insert(s.tick, *s);
@@ -61,7 +65,7 @@ impl Assembler {
 
     /// Takes in robot `robot`'s belief after a tick.
     pub fn telemetry(&mut self, robot: usize, t: &Telemetry) {
-        if t.schema != SCHEMA_VERSION || robot > 1 {
+        if t.schema != SCHEMA_VERSION || robot > 1 || t.tick >= self.most_ticks {
             return;
         }
         self.feed.set_level(robot, u8::try_from(t.level).unwrap_or(u8::MAX));
@@ -92,7 +96,8 @@ impl Assembler {
 
     /// Puts tick `t` into the feed once the states before and after it are known.
     fn emit(&mut self, t: u32) {
-        let (Some(before), Some(after)) = (self.states.get(&t), self.states.get(&(t + 1))) else {
+        let after = t.checked_add(1).and_then(|next| self.states.get(&next));
+        let (Some(before), Some(after)) = (self.states.get(&t), after) else {
             return;
         };
         let [x0, y0, x1, y1, xw, yw, xl, yl] = before.state.map(i64::from);
@@ -133,9 +138,18 @@ impl Assembler {
     }
 }
 
+/// How following a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Followed {
+    /// The episode ended, or its world went away.
+    RunEnded,
+    /// This process was asked to stop (Ctrl-C).
+    Stopped,
+}
+
 /// Follows the run on bus `prefix` into `assembler` until its episode is
 /// over, its world has gone for good, or this process is asked to stop.
-pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<(), String> {
+pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<Followed, String> {
     let bus = Bus::join(prefix, &format!("viewer-{}", std::process::id())).map_err(|e| e.to_string())?;
     let states = bus.world_state_subscriber().map_err(|e| e.to_string())?;
     let telemetry = [0, 1].map(|r| bus.telemetry_subscriber(r));
@@ -146,7 +160,7 @@ pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<(), String> {
     loop {
         if !bus.wait(FALLBACK_POLL) {
             assembler.feed.end(Some("the viewer was stopped".into()));
-            return Ok(());
+            return Ok(Followed::Stopped);
         }
         let fail = |e: iceoryx2::port::ReceiveError| format!("bus prefix {prefix}: cannot receive: {e}");
         while let Some(s) = states.receive().map_err(fail)? {
@@ -167,13 +181,13 @@ pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<(), String> {
         }
         if assembler.complete() || done_at.is_some_and(|d| d.elapsed() > LAST_BELIEFS_GRACE) {
             assembler.end();
-            return Ok(());
+            return Ok(Followed::RunEnded);
         }
         if last_heard.elapsed() > LAST_BELIEFS_GRACE && !bus.has_live_node("world") {
             assembler
                 .feed
                 .end(Some(format!("the run on bus prefix {prefix} has no world process")));
-            return Ok(());
+            return Ok(Followed::RunEnded);
         }
     }
 }

@@ -3,8 +3,8 @@
 //! Each tick becomes one JSON message on each of five channels, with a JSON
 //! Schema for each (`jsonschema` schema encoding, `json` messages: the
 //! Foxglove convention), logged at tick time (tick t at t seconds). The
-//! header line rides along verbatim as the metadata record
-//! [`HEADER_METADATA`], so a record converts both ways without loss.
+//! header line, as this build writes it, rides along as the metadata
+//! record [`HEADER_METADATA`], so a record converts both ways without loss.
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -130,6 +130,12 @@ pub fn to_jsonl(bytes: &[u8], name: &str) -> Result<String, String> {
         let topic = message.channel.topic.clone();
         let value: Value = serde_json::from_slice(&message.data)
             .map_err(|e| bad(format!("a {topic} message at sequence {}: {e}", message.sequence)))?;
+        if value.get("tick").and_then(Value::as_u64) != Some(u64::from(message.sequence)) {
+            return Err(bad(format!(
+                "a {topic} message at sequence {} is of another tick",
+                message.sequence
+            )));
+        }
         parts.entry(message.sequence).or_default().insert(topic, value);
     }
     let mut text = header + "\n";

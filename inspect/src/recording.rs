@@ -5,8 +5,11 @@
 
 use std::path::{Path, PathBuf};
 
-use world::Layout;
-use world::record::{Header, RECORD_VERSION, Tick, WholeRecord};
+use std::collections::BTreeMap;
+
+use world::entity::ROBOT_NAMES;
+use world::record::{Belief, Header, RECORD_VERSION, Tick, WholeRecord};
+use world::{Goal, InteractionKind, Layout};
 
 /// What the built-in default layout is called in a record's header.
 const BUILTIN_SMALL: &str = "built-in small";
@@ -57,12 +60,30 @@ impl RecordLines {
         check_version(text, name)?;
         let whole = WholeRecord::parse(text, name)?.ok_or_else(|| format!("{name}:1: no whole header line"))?;
         let planned = whole.header.ticks as usize;
+        if whole.ticks.len() > planned {
+            return Err(format!(
+                "{name}:{}: tick {planned} is past the header's {planned} ticks",
+                planned + 2
+            ));
+        }
+        for (k, tick) in whole.ticks.iter().enumerate() {
+            for (robot, belief) in ROBOT_NAMES.iter().zip(&tick.beliefs) {
+                if let Some(why) = belief.as_ref().and_then(belief_fault) {
+                    return Err(format!("{name}:{}: {robot}'s belief: {why}", k + 2));
+                }
+            }
+        }
         let cut_line = whole.bytes < text.len();
         let cut_short = (cut_line || whole.ticks.len() < planned).then(|| {
+            let line = whole.ticks.len() + 2;
             format!(
-                "{name}: cut short at tick {} of {planned}{}",
+                "{name}:{line}: cut short at tick {} of {planned}{}",
                 whole.ticks.len(),
-                if cut_line { " (its last line is incomplete)" } else { "" }
+                if cut_line {
+                    " (this last line is incomplete)"
+                } else {
+                    ""
+                }
             )
         });
         Ok(RecordLines {
@@ -111,6 +132,31 @@ impl Recording {
     }
 }
 
+/// What is wrong with a belief to be drawn, if anything: every goal and,
+/// per goal, every interaction type, each a probability.
+fn belief_fault(belief: &Belief) -> Option<String> {
+    let probability = |p: f64| p.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&p);
+    let types = |row: &BTreeMap<String, f64>| {
+        row.len() == InteractionKind::ALL.len()
+            && InteractionKind::ALL
+                .iter()
+                .all(|k| row.get(k.name()).is_some_and(|&p| probability(p)))
+    };
+    let goals_ok = belief.goals.len() == Goal::ALL.len()
+        && Goal::ALL
+            .iter()
+            .all(|g| belief.goals.get(g.name()).is_some_and(|&p| probability(p)));
+    let interactions_ok = belief.interactions.len() == Goal::ALL.len()
+        && Goal::ALL
+            .iter()
+            .all(|g| belief.interactions.get(g.name()).is_some_and(types));
+    match (goals_ok, interactions_ok) {
+        (false, _) => Some("its goals are not one probability for each of water_tree, log_fire, log_saw".into()),
+        (_, false) => Some("its interactions are not a probability for each type on each goal".into()),
+        _ => None,
+    }
+}
+
 /// Refuses a record of a newer format before its lines are read as ours.
 fn check_version(text: &str, name: &str) -> Result<(), String> {
     let Some(first) = text.lines().next() else {
@@ -134,6 +180,11 @@ fn header_layout(header: &Header, record: &Path) -> Result<Layout, String> {
         return Ok(Layout::default_small());
     }
     let named = Path::new(&header.layout);
+    if !named.is_file()
+        && let Some(layout) = Layout::builtin(&header.layout)
+    {
+        return Ok(layout);
+    }
     let beside = record.parent().map(|d| d.join(named));
     let path = match beside.filter(|p| !named.is_absolute() && p.exists() && !named.exists()) {
         Some(p) => p,

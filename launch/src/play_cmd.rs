@@ -38,8 +38,12 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let mut solver = local_solver(layout, &args.planner)?;
     let mut robots = [0, 1].map(|r| SocialRobot::new(r, scenario.robots[r].clone(), config));
     let header = Header::new(&episode_spec, config.record_parameters(solver.backend().name()));
-    let mut record = RecordWriter::create(&args.out, &header)
-        .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", args.out.display()))?;
+    #[cfg(feature = "view")]
+    let jsonl = args.record_format.working_copy(&args.out)?;
+    #[cfg(not(feature = "view"))]
+    let jsonl = args.out.clone();
+    let mut record = RecordWriter::create(&jsonl, &header)
+        .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
     emit(&format!(
         "{} on {}x{} ({}), levels {},{}, {} ticks, {}\n",
         scenario.name,
@@ -59,14 +63,14 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
         let PlayedTick { tick, beliefs, .. } = play_tick(&mut robots, &mut solver, &mut episode)?;
         record
             .tick(&tick)
-            .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", args.out.display()))?;
+            .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
         emit(&progress_line(&tick, &beliefs, tick_start.elapsed().as_secs_f64()))?;
     }
     drop(record);
     #[cfg(feature = "view")]
-    let out = args.record_format.finish(&args.out)?;
+    let out = args.record_format.finish(&jsonl)?;
     #[cfg(not(feature = "view"))]
-    let out = args.out;
+    let out = jsonl;
     emit(&format!(
         "done: {ticks} ticks in {:.1} s, record in {}\n",
         started.elapsed().as_secs_f64(),

@@ -7,7 +7,7 @@ use clap::Subcommand;
 use inspect::mcap_record;
 use inspect::recording::RecordLines;
 
-use crate::cli::emit;
+use crate::cli::{Failed, emit};
 
 /// `lsmdp record …`.
 #[derive(Subcommand)]
@@ -42,6 +42,20 @@ pub(crate) struct RecordFormatArg {
 }
 
 impl RecordFormatArg {
+    /// Where the JSON Lines go for a record asked for at `out`: `out` itself,
+    /// or, when `out` names the MCAP file, the `.jsonl` beside it (the
+    /// working copy while the episode runs).
+    pub(crate) fn working_copy(&self, out: &Path) -> anyhow::Result<PathBuf> {
+        let names_mcap = out.extension().is_some_and(|e| e == "mcap");
+        match (names_mcap, self.record_format) {
+            (false, _) => Ok(out.to_path_buf()),
+            (true, RecordFormat::Jsonl) => {
+                anyhow::bail!("{}: an .mcap record needs --record-format mcap or both", out.display())
+            }
+            (true, _) => Ok(out.with_extension("jsonl")),
+        }
+    }
+
     /// Writes the MCAP twin of the finished record at `jsonl` when asked
     /// for, removing the JSON Lines when only MCAP is; returns what to name
     /// as the record.
@@ -52,7 +66,7 @@ impl RecordFormatArg {
         let mcap = jsonl.with_extension("mcap");
         convert(jsonl, &mcap)?;
         if self.record_format == RecordFormat::Mcap {
-            std::fs::remove_file(jsonl).map_err(|e| anyhow::anyhow!("{}: cannot remove: {e}", jsonl.display()))?;
+            std::fs::remove_file(jsonl).map_err(|e| Failed(format!("{}: cannot remove: {e}", jsonl.display())))?;
         }
         Ok(mcap)
     }
@@ -85,6 +99,6 @@ fn convert(input: &Path, out: &Path) -> anyhow::Result<usize> {
         Some("jsonl") => lines.to_jsonl().into_bytes(),
         _ => anyhow::bail!("{}: name the output .mcap or .jsonl", out.display()),
     };
-    std::fs::write(out, bytes).map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", out.display()))?;
+    std::fs::write(out, bytes).map_err(|e| Failed(format!("{}: cannot write: {e}", out.display())))?;
     Ok(lines.ticks.len())
 }

@@ -31,8 +31,10 @@ pub(crate) struct RenderArgs {
 
 fn parse_fps(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
-        Ok(f) if f.is_finite() && (0.1..=100.0).contains(&f) => Ok(f),
-        _ => Err(format!("`{text}` is not a frame rate from 0.1 to 100")),
+        // GIF delays are hundredths of a second, and browsers play a delay
+        // under 2 as 10: 50 frames a second is the most a GIF plays at.
+        Ok(f) if f.is_finite() && (0.1..=50.0).contains(&f) => Ok(f),
+        _ => Err(format!("`{text}` is not a frame rate from 0.1 to 50")),
     }
 }
 

@@ -29,8 +29,8 @@ pub(crate) enum TopicCommand {
         #[arg(long)]
         json: bool,
         /// Stop after this many messages.
-        #[arg(long, value_name = "N")]
-        count: Option<usize>,
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+        count: Option<u64>,
     },
     /// Print a topic's message rate every window, until the run ends.
     Hz {
@@ -73,7 +73,7 @@ pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {
         } => {
             let topic = Topic::parse(&service).map_err(anyhow::Error::msg)?;
             let mut sub = Subscription::open(&prefix, topic, "topic-echo").map_err(anyhow::Error::msg)?;
-            let mut shown = 0;
+            let mut shown = 0u64;
             while let Some(messages) = sub.poll().map_err(anyhow::Error::msg)? {
                 for m in messages {
                     let line = if json { m.json.to_string() } else { m.debug };

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use inspect::Recording;
-use inspect::live::{Assembler, follow};
+use inspect::live::{Assembler, Followed, follow};
 use inspect::viewer::{Feed, Meta, Viewer};
 use world::Layout;
 
@@ -14,6 +14,10 @@ use crate::launch_file::LaunchFile;
 
 /// How long `view --live` waits for a run that has not joined its bus yet.
 const RUN_APPEARS_WITHIN: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The longest episode `view --live` takes in (the world keeps the first
+/// 1024 states for late joiners; later ones it sends as they come).
+const MOST_ATTACHED_TICKS: u32 = 1 << 20;
 
 /// `lsmdp view` flags.
 #[derive(clap::Args)]
@@ -67,11 +71,11 @@ impl LiveViewArgs {
                 episode.layout_origin, episode.ticks
             ),
             layout: episode.layout.clone(),
-            levels: [robots[0].level, robots[1].level],
+            levels: [Some(robots[0].level), Some(robots[1].level)],
             live: true,
         }));
         let viewer = Viewer::start(Arc::clone(&feed), &self.view_bind, self.view_port).map_err(anyhow::Error::msg)?;
-        Ok(Some((viewer, Assembler::new(episode.layout, feed))))
+        Ok(Some((viewer, Assembler::new(episode.layout, feed, episode.ticks))))
     }
 }
 
@@ -115,7 +119,7 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
         title: format!("live: bus prefix {prefix}"),
         subtitle: format!("{}x{} layout", layout.width(), layout.height()),
         layout: layout.clone(),
-        levels: [0, 0],
+        levels: [None, None],
         live: true,
     }));
     let viewer = Viewer::start(Arc::clone(&feed), &args.bind, args.port).map_err(anyhow::Error::msg)?;
@@ -123,12 +127,14 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
         "lsmdp view: following {prefix} at {} (Ctrl-C to stop)\n",
         viewer.url()
     ))?;
-    follow(prefix, Assembler::new(layout, Arc::clone(&feed))).map_err(anyhow::Error::msg)?;
-    emit(&format!(
-        "lsmdp view: the run has ended after {} ticks; still serving\n",
-        feed.ticks()
-    ))?;
-    serve_until_stopped();
+    let assembler = Assembler::new(layout, Arc::clone(&feed), MOST_ATTACHED_TICKS);
+    if follow(prefix, assembler).map_err(anyhow::Error::msg)? == Followed::RunEnded {
+        emit(&format!(
+            "lsmdp view: the run has ended after {} ticks; still serving\n",
+            feed.ticks()
+        ))?;
+        serve_until_stopped();
+    }
     Ok(())
 }
 

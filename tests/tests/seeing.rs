@@ -92,8 +92,16 @@ struct Served {
 }
 
 impl Drop for Served {
-    /// A test that fails leaves no server behind.
+    /// A test that fails leaves no process behind: Ctrl-C first, so that a
+    /// launcher stops its run's processes, then SIGKILL.
     fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let started = Instant::now();
+        while self.child.try_wait().ok().flatten().is_none() && started.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
@@ -329,9 +337,9 @@ fn the_viewer_in_a_real_browser_shows_tick_k_of_a_record() {
     let ticks = ticks(&record);
     let mut served = serve(&["view", path.to_str().unwrap(), "--port", "0"]);
     for k in [0, 3, 6] {
-        let dom = dump_dom(&chromium, &format!("{}?tick={k}", served.url));
+        let dom = dump_dom(&chromium, &format!("{}?frame={k}", served.url));
         assert_eq!(status(&dom, "ready"), "1", "the page did not finish drawing");
-        assert_eq!(status(&dom, "tick"), k.to_string());
+        assert_eq!(status(&dom, "frame"), k.to_string());
         let state = frame_state(&ticks, k);
         assert_eq!(
             status(&dom, "yellow"),
@@ -369,8 +377,8 @@ fn the_viewer_in_a_real_browser_shows_tick_k_of_a_record() {
 /// shown, the robots' cells there, and how many ticks were streamed.
 fn live_frame(chromium: &Path, url: &str, k: Option<usize>) -> (usize, String, String, u32) {
     let asked = k.map_or("last".to_string(), |k| k.to_string());
-    let dom = dump_dom(chromium, &format!("{url}?tick={asked}"));
-    let shown: usize = status(&dom, "tick").parse().unwrap();
+    let dom = dump_dom(chromium, &format!("{url}?frame={asked}"));
+    let shown: usize = status(&dom, "frame").parse().unwrap();
     let streamed = status(&dom, "streamed").parse().unwrap();
     (shown, status(&dom, "yellow"), status(&dom, "red"), streamed)
 }

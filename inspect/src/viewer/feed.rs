@@ -20,8 +20,9 @@ pub struct Meta {
     pub subtitle: String,
     /// The layout drawn.
     pub layout: Layout,
-    /// Reasoning levels, yellow then red.
-    pub levels: [u8; 2],
+    /// Reasoning levels, yellow then red, where known (a viewer attached to
+    /// a run learns them from the robots' telemetry).
+    pub levels: [Option<u8>; 2],
     /// Whether ticks will still arrive.
     pub live: bool,
 }
@@ -37,7 +38,7 @@ pub struct Update {
 }
 
 struct Shown {
-    levels: [u8; 2],
+    levels: [Option<u8>; 2],
     ticks: Vec<Option<Tick>>,
     /// The tick each change touched, in order: change `n` is `changes[n]`.
     changes: Vec<u32>,
@@ -81,7 +82,7 @@ impl Feed {
                 header.writer
             ),
             layout: recording.layout.clone(),
-            levels: header.levels,
+            levels: header.levels.map(Some),
             live: false,
         });
         for tick in &recording.ticks {
@@ -110,7 +111,7 @@ impl Feed {
 
     /// A robot's level, learned from the bus.
     pub fn set_level(&self, robot: usize, level: u8) {
-        self.lock().levels[robot] = level;
+        self.lock().levels[robot] = Some(level);
     }
 
     /// No more ticks will come; `note` says why, when it is not the end.

@@ -7,30 +7,41 @@
 mod feed;
 
 use std::io::Write;
+use std::net::IpAddr;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-pub use feed::{Feed, Meta};
+pub use feed::{Feed, Meta, Update};
 
 const PAGE: &str = include_str!("page.html");
 const SCRIPT: &str = include_str!("viewer.js");
+
+/// How long a stopping viewer lets its event streams send what is left.
+const DRAIN: Duration = Duration::from_secs(2);
 
 /// A running viewer server; it stops when dropped.
 pub struct Viewer {
     server: Arc<tiny_http::Server>,
     url: String,
     accept: Option<JoinHandle<()>>,
+    /// Event streams still sending.
+    streams: Arc<AtomicUsize>,
 }
 
 impl Viewer {
     /// Serves `feed` on `bind:port` (port 0: any free one).
     pub fn start(feed: Arc<Feed>, bind: &str, port: u16) -> Result<Viewer, String> {
+        let in_use = |e: &(dyn std::error::Error + 'static)| {
+            e.downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::AddrInUse)
+        };
         let server = tiny_http::Server::http((bind, port)).map_err(|e| {
-            let why = e.to_string();
-            if why.contains("in use") {
+            if in_use(e.as_ref()) {
                 format!("{bind}:{port}: the port is in use; choose another with --port")
             } else {
-                format!("{bind}:{port}: cannot serve the viewer: {why}")
+                format!("{bind}:{port}: cannot serve the viewer: {e}")
             }
         })?;
         let server = Arc::new(server);
@@ -39,13 +50,17 @@ impl Viewer {
             .to_ip()
             .ok_or_else(|| format!("{bind}:{port}: not an IP address"))?;
         let url = format!("http://{address}/");
+        let streams = Arc::new(AtomicUsize::new(0));
         let accept = {
             let server = Arc::clone(&server);
+            let streams = Arc::clone(&streams);
+            let loopback = address.ip().is_loopback();
             std::thread::spawn(move || {
                 for request in server.incoming_requests() {
                     let feed = Arc::clone(&feed);
+                    let streams = Arc::clone(&streams);
                     // One thread a request: an event stream holds its own.
-                    std::thread::spawn(move || answer(request, &feed));
+                    std::thread::spawn(move || answer(request, &feed, &streams, loopback));
                 }
             })
         };
@@ -53,6 +68,7 @@ impl Viewer {
             server,
             url,
             accept: Some(accept),
+            streams,
         })
     }
 
@@ -68,10 +84,29 @@ impl Drop for Viewer {
         if let Some(accept) = self.accept.take() {
             let _ = accept.join();
         }
+        // An ended feed's streams send their last ticks and `end`, then stop.
+        let started = Instant::now();
+        while self.streams.load(Ordering::Acquire) > 0 && started.elapsed() < DRAIN {
+            std::thread::sleep(Duration::from_millis(20));
+        }
     }
 }
 
-fn answer(request: tiny_http::Request, feed: &Feed) {
+/// Whether a request names this machine as its host: a page another site
+/// loads in the browser (DNS rebinding) names that site, and is refused
+/// while the viewer serves only this machine.
+fn local_host(request: &tiny_http::Request) -> bool {
+    let host = request
+        .headers()
+        .iter()
+        .find(|h| h.field.equiv("Host"))
+        .map_or("", |h| h.value.as_str());
+    let name = host.rsplit_once(':').map_or(host, |(name, _)| name);
+    let name = name.trim_start_matches('[').trim_end_matches(']');
+    name == "localhost" || name.parse::<IpAddr>().is_ok()
+}
+
+fn answer(request: tiny_http::Request, feed: &Feed, streams: &AtomicUsize, loopback: bool) {
     let path = request.url().to_string();
     let (route, query) = path.split_once('?').unwrap_or((&path, ""));
     let respond = |request: tiny_http::Request, body: String, kind: &str, status: u16| {
@@ -82,6 +117,14 @@ fn answer(request: tiny_http::Request, feed: &Feed) {
         // A page that went away mid-answer is no error of ours.
         let _ = request.respond(response);
     };
+    if loopback && !local_host(&request) {
+        return respond(
+            request,
+            "this viewer serves only this machine\n".into(),
+            "text/plain",
+            403,
+        );
+    }
     match route {
         "/" | "/index.html" => respond(request, PAGE.to_string(), "text/html; charset=utf-8", 200),
         "/viewer.js" => respond(request, SCRIPT.to_string(), "text/javascript; charset=utf-8", 200),
@@ -92,7 +135,9 @@ fn answer(request: tiny_http::Request, feed: &Feed) {
                 .find_map(|kv| kv.strip_prefix("from="))
                 .and_then(|v| v.parse().ok())
                 .unwrap_or(0);
+            streams.fetch_add(1, Ordering::AcqRel);
             stream_events(request, feed, from);
+            streams.fetch_sub(1, Ordering::AcqRel);
         }
         _ => respond(request, format!("no such page: {route}\n"), "text/plain", 404),
     }

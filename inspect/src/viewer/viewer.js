@@ -84,9 +84,9 @@ function beliefTable(t) {
   const rows = ["<tr><th></th>" + meta.goals.map((g) => "<th>" + g + "</th>").join("") + "</tr>"];
   for (let r = 0; r < 2; r++) {
     const b = t && t.beliefs[r];
-    if (!b) { rows.push("<tr><th>" + ROBOT[r] + "</th><td colspan=3>" + (meta.levels[r] === 0 ? "level 0: no belief" : "no belief yet") + "</td></tr>"); continue; }
+    if (!b) { rows.push("<tr><th>" + ROBOT[r] + "</th><td colspan=3>" + (meta.levels[r] === 0 ? "level 0: no belief" : "no belief") + "</td></tr>"); continue; }
     rows.push("<tr><th>" + ROBOT[r] + " on " + ROBOT[1 - r] + " goals</th>" +
-      meta.goals.map((g) => "<td data-robot=" + r + " data-goal=" + g + ">" + b.goals[g].toFixed(3) + "</td>").join("") + "</tr>");
+      meta.goals.map((g) => "<td data-robot=" + r + " data-goal=" + g + ">" + (b.goals[g] ?? 0).toFixed(3) + "</td>").join("") + "</tr>");
     for (const k of meta.kinds) {
       rows.push("<tr><th>&nbsp;&nbsp;" + k + "</th>" +
         meta.goals.map((g) => "<td>" + ((b.interactions[g] || {})[k] || 0).toFixed(3) + "</td>").join("") + "</tr>");
@@ -107,7 +107,7 @@ function show(k) {
   $("tickinfo").innerHTML = describeTick(tick);
   $("beliefs").innerHTML = beliefTable(tick);
   const s = $("status");
-  s.dataset.tick = frame;
+  s.dataset.frame = frame;
   if (state) {
     s.dataset.yellow = state[0] + "," + state[1];
     s.dataset.red = state[2] + "," + state[3];
@@ -155,7 +155,7 @@ function charts() {
   const done = ticks.slice(0, Math.max(0, n));
   let html = "";
   for (let r = 0; r < 2; r++) {
-    if (meta.levels[r] === 0 || !done.some((t) => t.beliefs[r])) continue;
+    if (!done.some((t) => t.beliefs[r])) continue;
     const b = (t) => t.beliefs[r];
     const goalSeries = meta.goals.map((g) => done.map((t) => (b(t) ? b(t).goals[g] : 0)));
     html += chart(ROBOT[r] + "'s belief in " + ROBOT[1 - r] + "'s goals",
@@ -195,10 +195,10 @@ function togglePlay() {
   }, 400);
 }
 
-// The frame the URL asks for (`?tick=K`, or `last`); null when it asks for none.
+// The frame the URL asks for (`?frame=K`, or `last`); null when it asks for none.
 function asked() {
-  const tick = new URLSearchParams(location.search).get("tick");
-  return tick === null || tick === "last" ? null : parseInt(tick, 10) || 0;
+  const k = new URLSearchParams(location.search).get("frame");
+  return k === null || k === "last" ? null : parseInt(k, 10) || 0;
 }
 
 async function start() {
