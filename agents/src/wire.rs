@@ -9,9 +9,8 @@ use world::{Action, Layout, State};
 /// The state a world message carries, checked against the layout (a robot's
 /// check of what the world publishes).
 pub fn state_of(layout: &Layout, msg: &WorldState) -> Result<State, String> {
-    let xy = msg.state.map(i64::from);
     layout
-        .state_from_xy([[xy[0], xy[1]], [xy[2], xy[3]], [xy[4], xy[5]], [xy[6], xy[7]]])
+        .state_from_flat(msg.state)
         .map_err(|e| format!("the world sent an invalid state: {e}"))
 }
 

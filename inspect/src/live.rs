@@ -100,8 +100,7 @@ impl Assembler {
         let (Some(before), Some(after)) = (self.states.get(&t), after) else {
             return;
         };
-        let [x0, y0, x1, y1, xw, yw, xl, yl] = before.state.map(i64::from);
-        let state = match self.layout.state_from_xy([[x0, y0], [x1, y1], [xw, yw], [xl, yl]]) {
+        let state = match self.layout.state_from_flat(before.state) {
             Ok(state) => state,
             Err(e) => {
                 self.misfit = Some(format!(

@@ -116,9 +116,8 @@ impl Recording {
         let name = path.display();
         for (k, tick) in lines.ticks.iter().enumerate() {
             for flat in [tick.state, tick.next_state] {
-                let [x0, y0, x1, y1, xw, yw, xl, yl] = flat.map(i64::from);
                 layout
-                    .state_from_xy([[x0, y0], [x1, y1], [xw, yw], [xl, yl]])
+                    .state_from_flat(flat)
                     .map_err(|e| format!("{name}:{}: {e} on its layout", k + 2))?;
             }
         }

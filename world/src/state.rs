@@ -143,6 +143,13 @@ impl Layout {
         ]
     }
 
+    /// The state of the eight numbers `x0,y0,x1,y1,xw,yw,xl,yl` of records
+    /// and messages, checked: the inverse of [`Layout::state_flat`].
+    pub fn state_from_flat(&self, flat: [u8; 8]) -> Result<State, StateError> {
+        let [x0, y0, x1, y1, xw, yw, xl, yl] = flat.map(i64::from);
+        self.state_from_xy([[x0, y0], [x1, y1], [xw, yw], [xl, yl]])
+    }
+
     /// The state's coordinates `[x, y]` per entity, in state order.
     pub fn state_xy(&self, state: &State) -> [[u8; 2]; 4] {
         state.entities().map(|c| {
