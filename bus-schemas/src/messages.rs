@@ -1,9 +1,13 @@
 //! The messages. Bump [`SCHEMA_VERSION`] whenever any of them changes.
+//!
+//! Every message is plain old data (`bytemuck::Pod`: `#[repr(C)]`, no
+//! padding, any bits valid), so the Zenoh bridge carries it between hosts as
+//! the same bytes it has in shared memory.
 
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every message below, announced in each [`Hello`].
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// Marks a [`Hello`] as ours, whatever its version.
 pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
@@ -30,12 +34,15 @@ pub enum Role {
     Solver = 2,
     /// A robot.
     Agent = 3,
+    /// A solver host's bridge (`lsmdp serve solver`), which carries batches
+    /// between the Zenoh network and the solver on its host.
+    Bridge = 4,
 }
 
 impl Role {
     /// The role of a [`Hello::role`] number.
     pub fn from_u32(n: u32) -> Option<Role> {
-        [Role::World, Role::Solver, Role::Agent]
+        [Role::World, Role::Solver, Role::Agent, Role::Bridge]
             .into_iter()
             .find(|r| *r as u32 == n)
     }
@@ -43,7 +50,7 @@ impl Role {
 
 /// Sent once by every process when its ports are open: the ready handshake.
 /// Its layout never changes, so any version can read any other's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::Hello")]
 pub struct Hello {
@@ -60,7 +67,7 @@ pub struct Hello {
 }
 
 /// Launcher to every process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::Command")]
 pub struct Command {
@@ -99,7 +106,7 @@ impl Command {
 }
 
 /// The world each tick: the state robots act in and what happened last tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::WorldState")]
 pub struct WorldState {
@@ -141,7 +148,7 @@ impl WorldState {
 }
 
 /// A robot's action for one tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::Action")]
 pub struct ActionMsg {
@@ -156,7 +163,7 @@ pub struct ActionMsg {
 }
 
 /// What a robot believes after a tick, published for anyone to watch.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::Telemetry")]
 pub struct Telemetry {
@@ -196,7 +203,7 @@ impl Telemetry {
 }
 
 /// One value-iteration problem (the solver crate's `SolveRequest`).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::SolveRequest")]
 pub struct SolveRequestMsg {
@@ -229,7 +236,7 @@ pub struct SolveRequestMsg {
 }
 
 /// The answer to one [`SolveRequestMsg`].
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::SolveResult")]
 pub struct SolveResultMsg {
@@ -271,7 +278,7 @@ impl SolveResultMsg {
 }
 
 /// Asks the solver for one of its tables.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::TableRequest")]
 pub struct TableRequest {
@@ -284,7 +291,7 @@ pub struct TableRequest {
 }
 
 /// The solver's counters, after every batch.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("lsmdp::SolverStats")]
 pub struct SolverStatsMsg {
@@ -316,4 +323,55 @@ pub struct SolverStatsMsg {
     pub abandoned: u64,
     /// Batches waiting now.
     pub queued: u64,
+}
+
+/// What a run's bridge tells its launcher about the remote solver hosts it
+/// uses: the launcher reports them, and cannot restart them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+#[type_name("lsmdp::HostReport")]
+pub struct HostReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// [`HostReport::JOINED`], [`HostReport::LOST`] or [`HostReport::REFUSED`].
+    pub event: u32,
+    /// Robots' clients whose batches it now serves (`JOINED`), or that moved
+    /// to other hosts (`LOST`).
+    pub clients: u32,
+    /// The bytes of `name` used.
+    pub name_len: u32,
+    /// The host's name and Zenoh id, as the bridge writes them in its log (UTF-8).
+    pub name: [u8; 96],
+}
+
+impl HostReport {
+    /// A solver host was found and serves this run.
+    pub const JOINED: u32 = 1;
+    /// A solver host is gone; its clients' batches go to the others.
+    pub const LOST: u32 = 2;
+    /// A solver host was refused (another schema or layout).
+    pub const REFUSED: u32 = 3;
+
+    /// The report of `event` about the host `name` (cut to 96 bytes at a character boundary).
+    pub fn new(event: u32, name: &str, clients: u32) -> HostReport {
+        let mut end = name.len().min(96);
+        while !name.is_char_boundary(end) {
+            end -= 1;
+        }
+        let mut bytes = [0; 96];
+        bytes[..end].copy_from_slice(&name.as_bytes()[..end]);
+        HostReport {
+            schema: SCHEMA_VERSION,
+            event,
+            clients,
+            name_len: end as u32,
+            name: bytes,
+        }
+    }
+
+    /// The host's name, as far as it is valid UTF-8.
+    pub fn name(&self) -> String {
+        let len = (self.name_len as usize).min(self.name.len());
+        String::from_utf8_lossy(&self.name[..len]).into_owned()
+    }
 }

@@ -30,6 +30,19 @@ pub type ActiveSolve = iceoryx2::active_request::ActiveRequest<Ipc, [SolveReques
 /// Who sent a request: the solver queues and serves by it.
 pub type ClientId = iceoryx2::identifiers::UniqueClientId;
 
+/// A batch sent to the solver, waiting for its answer.
+pub type PendingSolve = iceoryx2::pending_response::PendingResponse<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
+
+/// Answers a batch: false when its client has left (or the answer could not
+/// be sent); the request, with the shared memory it holds, is dropped either way.
+pub fn answer(active: ActiveSolve, answers: &[SolveResultMsg]) -> bool {
+    let connected = active.is_connected();
+    let sent = active
+        .loan_slice_uninit(answers.len())
+        .map(|r| r.write_from_slice(answers).send());
+    connected && matches!(sent, Ok(Ok(())))
+}
+
 /// The solver's end of `solver/solve`.
 pub type SolveServer = Server<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
 
@@ -514,6 +527,7 @@ pub(crate) const WORLD_STATE: (&str, usize, usize, usize) = ("lsmdp/world/state"
 pub(crate) const HELLO: (&str, usize, usize, usize) = ("lsmdp/control/hello", 64, 64, 32);
 pub(crate) const COMMAND: (&str, usize, usize, usize) = ("lsmdp/control/command", 0, 16, 4);
 pub(crate) const SOLVER_STATS: (&str, usize, usize, usize) = ("lsmdp/solver/stats", 1, 16, 4);
+pub(crate) const HOST_REPORTS: (&str, usize, usize, usize) = ("lsmdp/bridge/hosts", 16, 16, 4);
 pub(crate) const SOLVE: &str = "lsmdp/solver/solve";
 pub(crate) const TABLE: &str = "lsmdp/solver/table";
 
@@ -598,6 +612,18 @@ impl Bus {
         self.subscriber(n, h, b, p)
     }
 
+    /// A run's bridge's reports of the remote solver hosts it uses.
+    pub fn host_report_publisher(&self) -> Result<Pub<HostReport>, BusError> {
+        let (n, h, b, p) = HOST_REPORTS;
+        self.publisher(n, h, b, p)
+    }
+
+    /// The launcher's view of those reports.
+    pub fn host_report_subscriber(&self) -> Result<Sub<HostReport>, BusError> {
+        let (n, h, b, p) = HOST_REPORTS;
+        self.subscriber(n, h, b, p)
+    }
+
     fn solve_service(&self) -> Result<SolveService, BusError> {
         let name = ServiceName::new(SOLVE).map_err(|e| fail(SOLVE)(&e))?;
         self.node
@@ -671,13 +697,9 @@ impl Bus {
     /// (or, for tests of the refusal, the version in `LSMDP_TEST_SCHEMA_VERSION`).
     /// Keep the returned publisher for the process's life: it holds the hello.
     pub fn say_hello(&self, role: Role, robot: usize) -> Result<Pub<Hello>, BusError> {
-        let schema = std::env::var("LSMDP_TEST_SCHEMA_VERSION")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(SCHEMA_VERSION);
         let hello = Hello {
             magic: HELLO_MAGIC,
-            schema,
+            schema: announced_schema(),
             role: role as u32,
             robot: robot as u32,
             pid: std::process::id(),
@@ -718,6 +740,15 @@ impl Wake {
                 .map_err(|e| fail(&format!("cannot notify on {WAKE}"))(&e))?,
         })
     }
+}
+
+/// The schema version this process announces: this build's, or, for tests
+/// of the refusal, the version in `LSMDP_TEST_SCHEMA_VERSION`.
+pub fn announced_schema() -> u32 {
+    std::env::var("LSMDP_TEST_SCHEMA_VERSION")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(SCHEMA_VERSION)
 }
 
 /// The refusal of a process that speaks another schema, or `None` if it is ours.

@@ -8,7 +8,9 @@ use anyhow::Context;
 use clap::Subcommand;
 use world::Layout;
 
-use crate::{bench_cmd, clean_cmd, loadtest_cmd, play_cmd, run_cmd, scenarios_cmd, soak_cmd, solve_cmd, world_cmd};
+use crate::{
+    bench_cmd, clean_cmd, loadtest_cmd, play_cmd, run_cmd, scenarios_cmd, serve_cmd, soak_cmd, solve_cmd, world_cmd,
+};
 #[cfg(feature = "view")]
 use crate::{record_cmd, render_cmd, topic_cmd, view_cmd};
 
@@ -39,6 +41,9 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Run the processes a launch file names (see launch/examples/).
     Launch(run_cmd::LaunchArgs),
+    /// Serve runs on other hosts: `lsmdp serve solver` is a solver host, over Zenoh.
+    #[command(subcommand)]
+    Serve(serve_cmd::ServeCommand),
     /// Load-test the shared solver with client processes that plan like robots.
     Loadtest(loadtest_cmd::LoadtestArgs),
     /// Remove the shared memory of runs that were killed (SIGKILL) and left it behind.
@@ -108,6 +113,7 @@ pub fn main() -> ExitCode {
         Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Run(args) => run_cmd::run(args),
         Command::Launch(args) => run_cmd::launch(args),
+        Command::Serve(cmd) => serve_cmd::run(cmd),
         Command::Loadtest(args) => loadtest_cmd::run(args),
         Command::Soak(args) => soak_cmd::run(args),
         #[cfg(feature = "eval")]

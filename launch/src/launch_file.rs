@@ -67,6 +67,13 @@ pub struct ProcessSpec {
     /// Extra arguments.
     #[serde(default)]
     pub args: Vec<String>,
+    /// Where it runs: absent, beside the launcher, which starts it. For a
+    /// solver, the Zenoh endpoint of a solver host (`lsmdp serve solver
+    /// --listen ENDPOINT`, such as `tcp/10.0.0.2:7447`): the launcher starts
+    /// a bridge to every such host in the solvers' place, and cannot restart
+    /// them. Worlds and robots run beside the launcher.
+    #[serde(default)]
+    pub host: Option<String>,
 }
 
 impl ProcessSpec {
@@ -158,6 +165,7 @@ impl LaunchFile {
             plan: None,
             deadline_ms: None,
             args: Vec::new(),
+            host: None,
         };
         let [yellow, red] = robots.map(|choice| {
             let restart = match choice.kind {
@@ -182,6 +190,43 @@ impl LaunchFile {
                 robot("red", 1, red),
             ],
         }
+    }
+
+    /// The same run with its solver on the solver hosts at `endpoints`
+    /// (one solver process per host), started by no one here.
+    pub fn with_remote_solvers(mut self, endpoints: &[String]) -> LaunchFile {
+        let Some(at) = self
+            .processes
+            .iter()
+            .position(|p| p.kind == Kind::Solver)
+            .filter(|_| !endpoints.is_empty())
+        else {
+            return self;
+        };
+        let local = self.processes.remove(at);
+        for (i, endpoint) in endpoints.iter().enumerate().rev() {
+            let name = if endpoints.len() == 1 {
+                local.name.clone()
+            } else {
+                format!("{}-{}", local.name, i + 1)
+            };
+            let remote = ProcessSpec {
+                name,
+                host: Some(endpoint.clone()),
+                ..local.clone()
+            };
+            self.processes.insert(at, remote);
+        }
+        self
+    }
+
+    /// The solver hosts' endpoints, when the run's solvers are remote.
+    pub fn solver_hosts(&self) -> Vec<String> {
+        self.processes
+            .iter()
+            .filter(|p| p.kind == Kind::Solver)
+            .filter_map(|p| p.host.clone())
+            .collect()
     }
 
     /// Reads a launch file; relative paths in it are taken from its folder.
@@ -234,8 +279,28 @@ impl LaunchFile {
             return Err("a deadline_ms of 0 leaves no robot time to answer".into());
         }
         let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
-        if count(Kind::Solver) != 1 || count(Kind::World) != 1 {
-            return Err("a run needs exactly one solver and one world process".into());
+        let remote = self.solver_hosts().len();
+        if count(Kind::World) != 1 || (remote == 0 && count(Kind::Solver) != 1) {
+            return Err(
+                "a run needs exactly one world process, and one solver or solvers that are all on other hosts".into(),
+            );
+        }
+        if remote > 0 && remote != count(Kind::Solver) {
+            return Err("a run's solvers are all on this host (one) or all on other hosts (`host`), not both".into());
+        }
+        for p in &self.processes {
+            match (&p.host, p.kind) {
+                (None, _) => {}
+                (Some(endpoint), Kind::Solver) => {
+                    parse_endpoint(endpoint).map_err(|e| format!("process {}: host {e}", p.name))?;
+                }
+                (Some(_), _) => {
+                    return Err(format!(
+                        "process {}: only solvers run on other hosts; a world or robot runs beside its launcher",
+                        p.name
+                    ));
+                }
+            }
         }
         let is_robot = |p: &&ProcessSpec| p.kind.agent().is_some();
         for robot in 0..2 {
@@ -296,4 +361,21 @@ impl LaunchFile {
         }
         Ok(())
     }
+}
+
+/// Checks a solver host's Zenoh endpoint as `--solver`, `--listen` and
+/// `host` take it: `tcp/HOST:PORT` (or `tls/HOST:PORT`, see the README).
+/// The bridge reads it again with Zenoh's own parser.
+pub fn parse_endpoint(text: &str) -> Result<String, String> {
+    let why = |w: &str| format!("`{text}` {w}: write tcp/HOST:PORT, such as tcp/127.0.0.1:7447");
+    let (protocol, address) = text.split_once('/').ok_or_else(|| why("has no transport"))?;
+    if !["tcp", "tls"].contains(&protocol) {
+        return Err(why("names a transport other than tcp or tls"));
+    }
+    let address = address.split('#').next().unwrap_or_default();
+    let (host, port) = address.rsplit_once(':').ok_or_else(|| why("has no port"))?;
+    if host.is_empty() || port.parse::<u16>().is_err() {
+        return Err(why("has no host or a port that is not 1 to 65535"));
+    }
+    Ok(text.to_string())
 }

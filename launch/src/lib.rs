@@ -22,6 +22,7 @@ mod render_cmd;
 mod run_cmd;
 mod scaling_cmd;
 mod scenarios_cmd;
+mod serve_cmd;
 mod soak_cmd;
 mod solve_cmd;
 pub mod supervisor;

@@ -247,7 +247,7 @@ fn start_solver(
         name: "the solver",
         role: Role::Solver,
         robot: 0,
-        log: &log,
+        log: Some(&log),
     };
     crate::supervisor::await_hello(bus, hello, &mut child, &starting)?;
     Ok(OwnSolver { child, log, token })

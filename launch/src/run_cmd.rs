@@ -31,6 +31,9 @@ pub(crate) struct RunArgs {
     deadline_ms: u64,
     #[command(flatten)]
     output: RunOutput,
+    /// Solver hosts to use instead of a solver here, comma-separated Zenoh endpoints of `lsmdp serve solver`s (tcp/HOST:7447[,tcp/HOST2:7447]).
+    #[arg(long, value_name = "ENDPOINTS", value_delimiter = ',', value_parser = crate::launch_file::parse_endpoint)]
+    solver: Vec<String>,
     /// What plays yellow.
     #[arg(long, value_enum, default_value_t = AgentKind::Social)]
     yellow: AgentKind,
@@ -87,7 +90,8 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     let robots =
         [(args.yellow, args.yellow_plan), (args.red, args.red_plan)].map(|(kind, plan)| RobotChoice { kind, plan });
-    let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots);
+    let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots)
+        .with_remote_solvers(&args.solver);
     args.output.run(&file)
 }
 

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow, bail};
 use bus_schemas::{Bus, Command as BusCommand, HELLO_MAGIC, Role, Sub, Telemetry, WorldState};
-use bus_schemas::{Hello, check_schema};
+use bus_schemas::{Hello, HostReport, check_schema};
 use world::entity::ROBOT_NAMES;
 
 use crate::cli::emit;
@@ -45,6 +45,8 @@ pub enum Ending {
 /// What the supervisor listens to.
 struct Ears {
     hello: Sub<Hello>,
+    /// The bridge's reports of remote solver hosts.
+    hosts: Sub<HostReport>,
     states: Sub<WorldState>,
     telemetry: [Sub<Telemetry>; 2],
 }
@@ -107,6 +109,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     }
     let ears = Ears {
         hello: bus.hello_subscriber()?,
+        hosts: bus.host_report_subscriber()?,
         states: bus.world_state_subscriber()?,
         telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
     };
@@ -117,8 +120,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     };
     let backend = solver::select::resolve(file.planner.backend);
     let parameters = file.planner.config(Some(&file.pruning)).record_parameters(backend);
-    let mut managed: Vec<Managed> = file
-        .processes
+    let mut managed: Vec<Managed> = local_processes(file)
         .iter()
         .map(|spec| Managed {
             args: arguments(file, spec, &prefix, out, &episode, &parameters),
@@ -148,6 +150,25 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     drop(bus);
     Bus::remove_leftovers(&prefix);
     result
+}
+
+/// The processes this launcher starts: the file's, but solvers on other
+/// hosts are one bridge to all of them (`lsmdp-bridge run`), in their place.
+fn local_processes(file: &LaunchFile) -> Vec<ProcessSpec> {
+    let hosts = file.solver_hosts();
+    let mut specs: Vec<ProcessSpec> = file.processes.iter().filter(|p| p.host.is_none()).cloned().collect();
+    if let Some(solver) = file
+        .processes
+        .iter()
+        .find(|p| p.kind == Kind::Solver && p.host.is_some())
+    {
+        specs.push(ProcessSpec {
+            name: "bridge".into(),
+            host: Some(hosts.join(",")),
+            ..solver.clone()
+        });
+    }
+    specs
 }
 
 /// Where the launcher's own lines go: the terminal, or, while a human
@@ -201,6 +222,7 @@ fn supervise(
             return Ok(Ending::Interrupted);
         }
         progress.take_in(ears, console, watch)?;
+        report_hosts(&ears.hosts, console)?;
         for m in managed.iter_mut() {
             let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() else {
                 continue;
@@ -257,6 +279,25 @@ fn supervise(
             }
         }
     }
+}
+
+/// Says what the bridge found of the remote solver hosts: this launcher
+/// cannot restart them, only report them.
+fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> anyhow::Result<()> {
+    while let Some(r) = reports.receive()? {
+        let line = match r.event {
+            HostReport::JOINED => format!("solver host {} serves this run", r.name()),
+            HostReport::LOST => format!(
+                "solver host {} is gone (it runs on another host: this launcher cannot restart it); its {} robots' batches go to the other hosts",
+                r.name(),
+                r.clients
+            ),
+            HostReport::REFUSED => format!("solver host {} refused (see bridge.log)", r.name()),
+            _ => continue,
+        };
+        console.say(&format!("lsmdp run: {line}\n"))?;
+    }
+    Ok(())
 }
 
 /// The launcher's commands to its run, carrying the run's token: the
@@ -344,6 +385,13 @@ fn arguments(
 ) -> Vec<String> {
     let mut args = vec!["--prefix".to_string(), prefix.to_string()];
     match spec.kind {
+        Kind::Solver if spec.host.is_some() => {
+            args.insert(0, "run".into());
+            args.extend(["--solver".into(), spec.host.clone().unwrap_or_default()]);
+            if let Some(layout) = &episode.layout_path {
+                args.extend(["--layout".into(), layout.display().to_string()]);
+            }
+        }
         Kind::Solver => {
             if let Some(layout) = &episode.layout_path {
                 args.extend(["--layout".into(), layout.display().to_string()]);
@@ -382,8 +430,9 @@ fn serde_json_string(parameters: &world::record::Parameters) -> String {
     serde_json::to_string(parameters).expect("parameters serialise")
 }
 
-fn binary(kind: Kind) -> &'static str {
-    match kind {
+fn binary(spec: &ProcessSpec) -> &'static str {
+    match spec.kind {
+        Kind::Solver if spec.host.is_some() => "lsmdp-bridge",
         Kind::Solver => "lsmdp-solver",
         Kind::World => "lsmdp-world",
         Kind::Social | Kind::Scripted | Kind::Human => "lsmdp-agent",
@@ -401,7 +450,7 @@ fn last_log_line(log: &Path) -> String {
 }
 
 fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Result<()> {
-    let exe = bin_dir.join(binary(m.spec.kind));
+    let exe = bin_dir.join(binary(&m.spec));
     if !exe.exists() {
         bail!(
             "{} is missing (build the workspace: cargo build --release --workspace)",
@@ -449,7 +498,7 @@ fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Re
         name: &m.spec.name,
         role,
         robot: u32::from(m.spec.robot.unwrap_or(0)),
-        log: &log_path(out, &m.spec),
+        log: Some(&log_path(out, &m.spec)),
     };
     await_hello(bus, &ears.hello, child, &starting)
 }
@@ -461,8 +510,8 @@ pub(crate) struct Starting<'a> {
     pub role: Role,
     /// For a robot: which.
     pub robot: u32,
-    /// Its log, whose last line says why it stopped.
-    pub log: &'a Path,
+    /// Its log, whose last line says why it stopped (none: its output is on the terminal).
+    pub log: Option<&'a Path>,
 }
 
 /// Waits for the hello of `child`, started as `starting`, refusing one from
@@ -486,12 +535,15 @@ pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, star
             return Ok(());
         }
         if let Some(status) = child.try_wait()? {
-            bail!(
-                "{name} {} before it was ready: {}; see {}",
-                describe(status),
-                last_log_line(log),
-                log.display()
-            );
+            match log {
+                Some(log) => bail!(
+                    "{name} {} before it was ready: {}; see {}",
+                    describe(status),
+                    last_log_line(log),
+                    log.display()
+                ),
+                None => bail!("{name} {} before it was ready (its output is above)", describe(status)),
+            }
         }
         if !bus.wait(bus_schemas::FALLBACK_POLL) {
             let _ = child.kill();

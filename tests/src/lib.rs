@@ -218,3 +218,70 @@ pub fn assert_refused(o: &Output, expected: &str, what: &str) {
     assert_eq!(err.lines().count(), 1, "{what}: not one line: {err}");
     assert!(err.contains(expected), "{what}: {err}");
 }
+
+/// How long a run under test may take before it counts as stalled.
+pub const LONG: Duration = Duration::from_secs(300);
+
+/// The fault moments, seeded from the clock and printed, so a failure can be
+/// replayed with `LSMDP_FAULT_SEED`.
+pub struct Moments(world::Draws);
+
+impl Default for Moments {
+    fn default() -> Moments {
+        Moments::new()
+    }
+}
+
+impl Moments {
+    /// Moments from `LSMDP_FAULT_SEED`, or from the clock.
+    pub fn new() -> Moments {
+        let seed = std::env::var("LSMDP_FAULT_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .unwrap()
+                    .as_nanos() as u64
+            });
+        eprintln!("fault moments from LSMDP_FAULT_SEED={seed}");
+        Moments(world::Draws::new(seed))
+    }
+
+    /// A number in `range`.
+    pub fn pick(&mut self, range: std::ops::Range<u64>) -> u64 {
+        range.start + self.0.below(range.end - range.start)
+    }
+}
+
+/// The launcher's output once it exits; fails the test (killing it) if it
+/// is still running after `LONG`: a stall is a failure, not a wait. Its
+/// output is read as it comes, so a long episode never fills the pipe.
+pub fn finish(mut child: Child) -> Output {
+    use std::io::Read;
+    let mut stdout = child.stdout.take().expect("piped");
+    let reader = std::thread::spawn(move || {
+        let mut text = Vec::new();
+        let _ = stdout.read_to_end(&mut text);
+        text
+    });
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if started.elapsed() > LONG {
+            let _ = child.kill();
+            let _ = child.wait();
+            let printed = reader.join().unwrap();
+            panic!("the run stalled:\n{}", String::from_utf8_lossy(&printed));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let stderr = child.wait_with_output().map(|o| o.stderr).unwrap_or_default();
+    Output {
+        status,
+        stdout: reader.join().unwrap(),
+        stderr,
+    }
+}

@@ -3,74 +3,15 @@
 //! ten-minute deadline), and neighbours on the bus. Every episode must
 //! complete with the record an undisturbed `lsmdp play` writes.
 
-use std::process::{Child, Output};
 use std::time::{Duration, Instant};
 
 use bus_schemas::Role;
 use lsmdp_tests::*;
 
 const TINY: &str = "scenarios/layouts/tiny.toml";
-const LONG: Duration = Duration::from_secs(300);
 /// Long enough that a kill at a random tick of the first 30 lands mid-run
 /// however fast the ticks go (hundreds a second on the tiny world).
 const TICKS: &str = "400";
-
-/// The fault moments, seeded from the clock and printed, so a failure can be
-/// replayed with `LSMDP_FAULT_SEED`.
-struct Moments(world::Draws);
-
-impl Moments {
-    fn new() -> Moments {
-        let seed = std::env::var("LSMDP_FAULT_SEED")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or_else(|| {
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .unwrap()
-                    .as_nanos() as u64
-            });
-        eprintln!("fault moments from LSMDP_FAULT_SEED={seed}");
-        Moments(world::Draws::new(seed))
-    }
-
-    /// A number in `range`.
-    fn pick(&mut self, range: std::ops::Range<u64>) -> u64 {
-        range.start + self.0.below(range.end - range.start)
-    }
-}
-
-/// The launcher's output once it exits; fails the test (killing it) if it
-/// is still running after `LONG`: a stall is a failure, not a wait. Its
-/// output is read as it comes, so a long episode never fills the pipe.
-fn finish(mut child: Child) -> Output {
-    use std::io::Read;
-    let mut stdout = child.stdout.take().expect("piped");
-    let reader = std::thread::spawn(move || {
-        let mut text = Vec::new();
-        let _ = stdout.read_to_end(&mut text);
-        text
-    });
-    let started = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        if started.elapsed() > LONG {
-            let _ = child.kill();
-            let _ = child.wait();
-            let printed = reader.join().unwrap();
-            panic!("the run stalled:\n{}", String::from_utf8_lossy(&printed));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let stderr = child.wait_with_output().map(|o| o.stderr).unwrap_or_default();
-    Output {
-        status,
-        stdout: reader.join().unwrap(),
-        stderr,
-    }
-}
 
 /// The undisturbed episode, as `lsmdp play` runs it.
 const UNDISTURBED: [&str; 6] = ["--layout", TINY, "--levels", "1,0", "--ticks", TICKS];

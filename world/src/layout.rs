@@ -202,6 +202,17 @@ impl Layout {
         ax.abs_diff(bx) + ay.abs_diff(by) == 1
     }
 
+    /// A 64-bit digest of what a solver's tables depend on (the grid's size
+    /// and its landmarks, not the start): a solver host on another machine
+    /// serves only runs whose layout has its fingerprint. FNV-1a, fixed
+    /// across builds and machines.
+    pub fn fingerprint(&self) -> u64 {
+        let bytes = [self.width, self.height].into_iter().chain(self.landmarks.map(|c| c.0));
+        bytes.fold(0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+    }
+
     /// The dense index `((r0*C + r1)*C + w)*C + l` of DESIGN.md §3.
     pub fn index(&self, state: &State) -> u32 {
         let c = self.cells() as u32;

@@ -232,14 +232,9 @@ struct Counts {
     last_batch_ms: f64,
 }
 
-/// Answers one batch; a client that left is counted, not an error, and its
-/// request (with the shared memory it holds) is dropped here either way.
+/// Answers one batch; a client that left is counted, not an error.
 fn reply(active: ActiveSolve, answers: &[SolveResultMsg], counts: &mut Counts) {
-    let connected = active.is_connected();
-    let sent = active
-        .loan_slice_uninit(answers.len())
-        .map(|r| r.write_from_slice(answers).send());
-    if !connected || !matches!(sent, Ok(Ok(()))) {
+    if !bus_schemas::answer(active, answers) {
         counts.abandoned += 1;
     }
 }

@@ -1,0 +1,56 @@
+//! The bus between hosts. iceoryx2 joins the processes of one host; this
+//! crate joins hosts over Zenoh, the transport of dora-rs and ROS 2's
+//! rmw_zenoh. A solver host (`lsmdp serve solver`) answers batches from any
+//! run on the network (`solver_host`); a run whose solvers are remote
+//! (`lsmdp run --solver`) has a bridge in the solver's place, which sends
+//! each robot's batches to one host and moves them when a host goes
+//! (`remote_solver`). Messages cross as the same fixed-layout bytes they have
+//! in shared memory, in frames that carry the schema version (`frame`),
+//! under keys that keep runs apart (`keys`).
+
+pub mod frame;
+pub mod inbox;
+pub mod keys;
+pub mod remote_solver;
+pub mod session;
+pub mod solver_host;
+
+/// Why a bridge stopped.
+#[derive(Debug)]
+pub enum Failure {
+    /// Nothing a restart would mend (no usable solver host): the launcher
+    /// ends the run with this reason.
+    CannotGoOn(String),
+    /// Anything else.
+    Error(String),
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::CannotGoOn(why) | Failure::Error(why) => f.write_str(why),
+        }
+    }
+}
+
+impl From<bus_schemas::BusError> for Failure {
+    fn from(e: bus_schemas::BusError) -> Failure {
+        Failure::Error(e.to_string())
+    }
+}
+
+/// A port of the bus that cannot be read (its shared memory is damaged).
+pub(crate) fn receive_failed(e: iceoryx2::port::ReceiveError) -> Failure {
+    Failure::Error(format!("cannot read the bus: {e:?}"))
+}
+
+/// A Zenoh declaration that failed: what it was for, and why.
+pub(crate) fn zenoh_failed(what: &'static str) -> impl Fn(zenoh::Error) -> Failure {
+    move |e| Failure::Error(format!("Zenoh: cannot {what}: {e}"))
+}
+
+impl From<String> for Failure {
+    fn from(why: String) -> Failure {
+        Failure::Error(why)
+    }
+}

@@ -1,0 +1,449 @@
+//! A run's bridge to remote solver hosts (`lsmdp run --solver`): to the
+//! run's robots it is the solver (`lsmdp/solver/solve` on their bus); each
+//! batch goes on as a Zenoh query to one solver host, and its answer comes
+//! back as the solver's would, busy answers included.
+//!
+//! Which host: a robot's tables stay with the solver that solved them, and
+//! its next batches name them (warm starts, opponents' mixtures), so each
+//! robot keeps to one host. A robot's first batch goes to the host serving
+//! the fewest of this run's robots, the least queued of those (by the
+//! counters each host publishes), then the first found. When a host goes
+//! (its Zenoh session closes or its lease runs out), the batches it held are
+//! sent again to the next host chosen so; that host lacks the robot's
+//! tables, and the robot rebuilds them as it does after a solver restart.
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use bus_schemas::{
+    ActiveSolve, Bus, Command, FALLBACK_POLL, HostReport, MAX_BATCH, Pub, Role, SolveRequestMsg, SolveResultMsg,
+    SolverStatsMsg,
+};
+use zenoh::Wait;
+use zenoh::query::{ConsolidationMode, Reply};
+use zenoh::sample::SampleKind;
+
+use crate::frame::{self, FrameError};
+use crate::inbox::{Postbox, inbox};
+use crate::keys::{self, HostToken};
+use crate::{Failure, session};
+
+/// What a run's bridge is told.
+pub struct RunOptions {
+    /// The run's bus.
+    pub prefix: String,
+    /// The solver hosts' Zenoh endpoints.
+    pub connect: Vec<String>,
+    /// How long the run may be without a usable solver host (at the start
+    /// and after the last one goes) before the bridge gives up.
+    pub host_timeout: Duration,
+    /// The fingerprint of the run's layout: hosts serving another are refused.
+    pub fingerprint: u64,
+    /// A Zenoh configuration file (TLS).
+    pub zenoh_config: Option<std::path::PathBuf>,
+}
+
+/// What Zenoh delivers to the loop.
+enum Event {
+    /// A solver host's token appeared (true) or went.
+    Host(String, bool),
+    /// A reply to query `id`: an answer frame, or a host's refusal.
+    Reply(u64, Result<Vec<u8>, String>),
+    /// Query `id` is over (after its replies, if any).
+    Ended(u64),
+    /// A host's counters, by the key they came on.
+    Stats(String, Vec<u8>),
+}
+
+/// A solver host serving this run.
+struct Host {
+    token: HostToken,
+    /// This run's robots whose batches it serves.
+    clients: usize,
+    /// Batches waiting at its solver, as its last counters said.
+    queued: u64,
+    /// When it was found: ties go to the first.
+    order: u64,
+}
+
+/// A robot's batch between the run's bus and a host.
+struct Batch {
+    active: ActiveSolve,
+    client: u128,
+    requests: Vec<SolveRequestMsg>,
+    /// The host and query it went out as.
+    sent: Option<(String, u64)>,
+    /// Not sent again before this.
+    not_before: Instant,
+    /// Refusals and losses so far.
+    failures: u32,
+}
+
+/// A batch that hosts refused or lost this many times is refused to its robot.
+const MAX_FAILURES: u32 = 8;
+
+/// How long a host may take over one batch.
+const SOLVE_TIMEOUT: Duration = Duration::from_secs(24 * 3600);
+
+/// Carries the run's batches to solver hosts until STOP, a signal, the end
+/// of its launcher, or no usable host for `host_timeout`.
+pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
+    let bus = Bus::join(&options.prefix, "bridge")?;
+    let commands = bus.command_subscriber()?;
+    let server = bus.solve_server()?;
+    let stats_out = bus.stats_publisher()?;
+    let reports = bus.host_report_publisher()?;
+    let session = session::open(&[], &options.connect, options.zenoh_config.as_deref())?;
+    let zid = session.zid().to_string();
+    let schema = bus_schemas::announced_schema();
+    let (inbox, postbox) = inbox(&options.prefix)?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::run_bridge_token(&options.prefix, &zid, schema))
+        .wait()
+        .map_err(crate::zenoh_failed("announce this run"))?;
+    let post = postbox.clone();
+    let _hosts = session
+        .liveliness()
+        .declare_subscriber(keys::ALL_HOSTS)
+        .history(true)
+        .callback(move |s| post.post(Event::Host(s.key_expr().to_string(), s.kind() == SampleKind::Put)))
+        .wait()
+        .map_err(crate::zenoh_failed("watch for solver hosts"))?;
+    let post = postbox.clone();
+    let _stats = session
+        .declare_subscriber(keys::ALL_HOST_STATS)
+        .callback(move |s| {
+            post.post(Event::Stats(
+                s.key_expr().to_string(),
+                s.payload().to_bytes().into_owned(),
+            ))
+        })
+        .wait()
+        .map_err(crate::zenoh_failed("watch the hosts' counters"))?;
+    let mut run = Run {
+        bus: &bus,
+        options,
+        schema,
+        session: &session,
+        postbox,
+        reports,
+        stats_out,
+        hosts: HashMap::new(),
+        assigned: HashMap::new(),
+        batches: Vec::new(),
+        next_id: 0,
+        refused: Vec::new(),
+        without_host: Instant::now(),
+    };
+    let mut hello = None;
+    loop {
+        let timeout = match run.batches.iter().any(|b| b.sent.is_none()) {
+            true => Duration::from_millis(20),
+            false => FALLBACK_POLL,
+        };
+        if !bus.wait(timeout) {
+            eprintln!("lsmdp-bridge: terminated");
+            return Ok(());
+        }
+        while let Some(c) = commands.receive().map_err(crate::receive_failed)? {
+            if bus.obeys(&c) && c.command == Command::STOP {
+                eprintln!("lsmdp-bridge: stop");
+                return Ok(());
+            }
+        }
+        while let Some(event) = inbox.next() {
+            run.handle(event)?;
+        }
+        if run.hosts.is_empty() {
+            if run.without_host.elapsed() > options.host_timeout {
+                return Err(Failure::CannotGoOn(run.no_host()));
+            }
+        } else if hello.is_none() {
+            // Ready once a host can serve: the launcher starts the world then.
+            hello = Some(bus.say_hello(Role::Solver, 0)?);
+        }
+        while let Some(active) = server.receive().map_err(crate::receive_failed)? {
+            let requests = active.payload().to_vec();
+            run.batches.push(Batch {
+                client: active.origin().value(),
+                active,
+                requests,
+                sent: None,
+                not_before: Instant::now(),
+                failures: 0,
+            });
+        }
+        // A robot that left (or gave up on a batch and sent it again) drops its request.
+        run.batches.retain(|b| b.active.is_connected());
+        run.dispatch();
+    }
+}
+
+/// The run's bridge between events.
+struct Run<'a> {
+    bus: &'a Bus,
+    options: &'a RunOptions,
+    schema: u32,
+    session: &'a zenoh::Session,
+    postbox: Postbox<Event>,
+    reports: Pub<HostReport>,
+    stats_out: Pub<SolverStatsMsg>,
+    /// Usable hosts by Zenoh id.
+    hosts: HashMap<String, Host>,
+    /// Which host serves each robot's client.
+    assigned: HashMap<u128, String>,
+    batches: Vec<Batch>,
+    next_id: u64,
+    /// Why hosts were refused, for the message if none is usable.
+    refused: Vec<String>,
+    /// Since when no host is usable.
+    without_host: Instant,
+}
+
+impl Run<'_> {
+    fn handle(&mut self, event: Event) -> Result<(), Failure> {
+        match event {
+            Event::Host(key, alive) => {
+                if let Some(token) = HostToken::parse(&key) {
+                    match alive {
+                        true => self.host_up(token),
+                        false => self.host_down(&token),
+                    }
+                }
+            }
+            Event::Reply(id, reply) => self.reply(id, reply),
+            Event::Ended(id) => {
+                // Over without an answer taken: lost (its host went, or timed out).
+                if let Some(b) = self
+                    .batches
+                    .iter_mut()
+                    .find(|b| b.sent.as_ref().is_some_and(|s| s.1 == id))
+                {
+                    b.sent = None;
+                    b.failures += 1;
+                    b.not_before = Instant::now() + Duration::from_millis(100);
+                }
+            }
+            Event::Stats(key, bytes) => {
+                let zid = key.split('/').nth(2).unwrap_or_default();
+                if let (Some(host), Ok(stats)) = (self.hosts.get_mut(zid), frame::decode::<SolverStatsMsg>(&bytes, 1)) {
+                    host.queued = stats[0].queued;
+                    if host.clients > 0 {
+                        self.bus.send(&self.stats_out, stats[0], "lsmdp/solver/stats")?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn host_up(&mut self, token: HostToken) {
+        let refusal = if token.schema != self.schema {
+            Some(format!(
+                "it speaks bus schema version {}, this build speaks version {}",
+                token.schema, self.schema
+            ))
+        } else if token.fingerprint != self.options.fingerprint {
+            Some(format!(
+                "it serves another layout (fingerprint {:016x}, this run's is {:016x})",
+                token.fingerprint, self.options.fingerprint
+            ))
+        } else {
+            None
+        };
+        if let Some(why) = refusal {
+            let line = format!("refused solver host {}: {why}", token.describe());
+            eprintln!("lsmdp-bridge: {line}");
+            self.report(HostReport::REFUSED, &token, 0);
+            self.refused.push(line);
+            return;
+        }
+        eprintln!("lsmdp-bridge: solver host {} joined", token.describe());
+        self.report(HostReport::JOINED, &token, 0);
+        let order = self.next_id;
+        self.next_id += 1;
+        self.hosts.insert(
+            token.zid.clone(),
+            Host {
+                token,
+                clients: 0,
+                queued: 0,
+                order,
+            },
+        );
+    }
+
+    fn host_down(&mut self, token: &HostToken) {
+        if self.hosts.remove(&token.zid).is_none() {
+            return;
+        }
+        let before = self.assigned.len();
+        self.assigned.retain(|_, zid| *zid != token.zid);
+        let moved = before - self.assigned.len();
+        for b in self
+            .batches
+            .iter_mut()
+            .filter(|b| b.sent.as_ref().is_some_and(|s| s.0 == token.zid))
+        {
+            b.sent = None;
+        }
+        let whither = if self.hosts.is_empty() {
+            "no other host is up"
+        } else {
+            "they go to the others"
+        };
+        eprintln!(
+            "lsmdp-bridge: solver host {} is gone; it served {moved} of this run's robots, {whither}",
+            token.describe()
+        );
+        self.report(HostReport::LOST, token, moved as u32);
+        if self.hosts.is_empty() {
+            self.without_host = Instant::now();
+        }
+    }
+
+    fn report(&self, event: u32, token: &HostToken, clients: u32) {
+        let report = HostReport::new(event, &token.describe(), clients);
+        let _ = self.bus.send(&self.reports, report, "lsmdp/bridge/hosts");
+    }
+
+    /// An answer (or a refusal) from a host for query `id`.
+    fn reply(&mut self, id: u64, reply: Result<Vec<u8>, String>) {
+        let Some(i) = self
+            .batches
+            .iter()
+            .position(|b| b.sent.as_ref().is_some_and(|s| s.1 == id))
+        else {
+            return; // its robot left, or its host was given up on
+        };
+        let answers = reply.and_then(|bytes| {
+            let answers = frame::decode::<SolveResultMsg>(&bytes, MAX_BATCH).map_err(|e| match e {
+                FrameError::Schema(_) => format!("its answer: {e}"),
+                FrameError::Malformed(why) => format!("its answer is not a frame of answers: {why}"),
+            })?;
+            match answers.len() == self.batches[i].requests.len() {
+                true => Ok(answers),
+                false => Err(format!(
+                    "{} answers for a batch of {}",
+                    answers.len(),
+                    self.batches[i].requests.len()
+                )),
+            }
+        });
+        match answers {
+            Ok(answers) => {
+                let batch = self.batches.swap_remove(i);
+                bus_schemas::answer(batch.active, &answers);
+                self.bus.wake();
+            }
+            Err(why) => {
+                let batch = &mut self.batches[i];
+                let host = batch.sent.take().map(|s| s.0).unwrap_or_default();
+                eprintln!("lsmdp-bridge: host {host} did not solve a batch: {why}");
+                batch.failures += 1;
+                batch.not_before = Instant::now() + Duration::from_millis(200);
+            }
+        }
+    }
+
+    /// Sends every batch not out yet to its robot's host.
+    fn dispatch(&mut self) {
+        let now = Instant::now();
+        let mut refused = Vec::new();
+        for i in 0..self.batches.len() {
+            let b = &self.batches[i];
+            if b.sent.is_some() || b.not_before > now {
+                continue;
+            }
+            if b.failures >= MAX_FAILURES {
+                refused.push(i);
+                continue;
+            }
+            let Some(zid) = self.host_for(self.batches[i].client) else {
+                continue; // no host: the batch waits (see `host_timeout`)
+            };
+            let id = self.next_id;
+            self.next_id += 1;
+            let b = &self.batches[i];
+            let key = keys::solve(&zid, &self.options.prefix, b.client);
+            let (post, ended) = (self.postbox.clone(), Ended(id, self.postbox.clone()));
+            let sent = self
+                .session
+                .get(key)
+                .payload(frame::encode(&b.requests, self.schema))
+                .consolidation(ConsolidationMode::None)
+                .timeout(SOLVE_TIMEOUT)
+                .callback(move |reply: Reply| {
+                    let _keep = &ended; // dropped, and so posted, when the query ends
+                    let reply = match reply.result() {
+                        Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
+                        Err(e) => Err(e
+                            .payload()
+                            .try_to_string()
+                            .map_or_else(|_| "a refusal".into(), |s| s.into_owned())),
+                    };
+                    post.post(Event::Reply(id, reply));
+                })
+                .wait();
+            let b = &mut self.batches[i];
+            match sent {
+                Ok(()) => b.sent = Some((zid, id)),
+                Err(e) => {
+                    eprintln!("lsmdp-bridge: cannot send a batch to host {zid}: {e}");
+                    b.failures += 1;
+                    b.not_before = now + Duration::from_millis(200);
+                }
+            }
+        }
+        for i in refused.into_iter().rev() {
+            let batch = self.batches.swap_remove(i);
+            eprintln!("lsmdp-bridge: refused a batch to its robot: the hosts failed it {MAX_FAILURES} times");
+            let answer = SolveResultMsg {
+                schema: bus_schemas::SCHEMA_VERSION,
+                status: SolveResultMsg::INVALID,
+                ..bytemuck::Zeroable::zeroed()
+            };
+            bus_schemas::answer(batch.active, &vec![answer; batch.requests.len()]);
+        }
+    }
+
+    /// The host serving `client`, chosen now if it has none.
+    fn host_for(&mut self, client: u128) -> Option<String> {
+        if let Some(zid) = self.assigned.get(&client) {
+            return Some(zid.clone());
+        }
+        let host = self.hosts.values_mut().min_by_key(|h| (h.clients, h.queued, h.order))?;
+        host.clients += 1;
+        let zid = host.token.zid.clone();
+        eprintln!(
+            "lsmdp-bridge: a robot's batches go to solver host {}",
+            host.token.describe()
+        );
+        self.assigned.insert(client, zid.clone());
+        Some(zid)
+    }
+
+    /// Why the bridge gives up: no usable host for `host_timeout`.
+    fn no_host(&self) -> String {
+        let mut why = format!(
+            "no usable solver host at {} for {} s",
+            self.options.connect.join(", "),
+            self.options.host_timeout.as_secs()
+        );
+        if let Some(last) = self.refused.last() {
+            why.push_str(&format!(" ({last})"));
+        }
+        why
+    }
+}
+
+/// Posts [`Event::Ended`] when dropped: Zenoh drops a query's callback when
+/// the query is over.
+struct Ended(u64, Postbox<Event>);
+
+impl Drop for Ended {
+    fn drop(&mut self) {
+        self.1.post(Event::Ended(self.0));
+    }
+}

@@ -1,0 +1,58 @@
+//! Opening the Zenoh session of a bridge: a peer on the endpoints the user
+//! names, nothing found by multicast, connections retried while a peer is
+//! down, so a bridge may start before the host it connects to.
+
+use zenoh::{Config, Session, Wait};
+
+/// The session of a bridge that listens on `listen` and connects to `connect`
+/// (Zenoh endpoints, such as `tcp/127.0.0.1:7447`). `config`, a Zenoh JSON5
+/// configuration file (for TLS: see the README), is read first; these
+/// settings go over it.
+pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Path>) -> Result<Session, String> {
+    let mut c = match config {
+        Some(path) => {
+            Config::from_file(path).map_err(|e| format!("{}: not a Zenoh configuration: {e}", path.display()))?
+        }
+        None => Config::default(),
+    };
+    let json = |items: &[String]| {
+        format!(
+            "[{}]",
+            items.iter().map(|e| format!("{e:?}")).collect::<Vec<_>>().join(",")
+        )
+    };
+    let settings = [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", json(listen)),
+        ("connect/endpoints", json(connect)),
+        // Only the hosts named: no multicast discovery on the user's network.
+        ("scouting/multicast/enabled", "false".into()),
+        // Open at once, and keep trying a host that is not up (yet, or again).
+        ("connect/timeout_ms", "0".into()),
+        ("connect/exit_on_failure", "false".into()),
+        (
+            "connect/retry",
+            "{period_init_ms: 250, period_max_ms: 2000, period_increase_factor: 2}".into(),
+        ),
+    ];
+    for (key, value) in settings {
+        c.insert_json5(key, &value)
+            .map_err(|e| format!("Zenoh setting {key} = {value}: {e}"))?;
+    }
+    zenoh::open(c).wait().map_err(|e| {
+        let endpoints = listen.join(", ");
+        format!("cannot open the Zenoh session (listening on {endpoints}): {e}")
+    })
+}
+
+/// Checks one endpoint as `--listen` and `--solver` take it: `tcp/HOST:PORT`
+/// (or another Zenoh transport this build has).
+pub fn parse_endpoint(text: &str) -> Result<String, String> {
+    let endpoint: zenoh::config::EndPoint = text
+        .parse()
+        .map_err(|e| format!("`{text}` is not a Zenoh endpoint such as tcp/127.0.0.1:7447: {e}"))?;
+    match endpoint.protocol().as_str() {
+        "tcp" | "tls" => Ok(text.to_string()),
+        other => Err(format!("`{text}`: this build carries tcp and tls, not {other}")),
+    }
+}

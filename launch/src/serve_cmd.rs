@@ -1,0 +1,166 @@
+//! `lsmdp serve solver`: a solver host. Starts `lsmdp-solver` on a bus of
+//! its own and `lsmdp-bridge host` beside it, which answers batches from
+//! runs on other hosts (`lsmdp run --solver ENDPOINT`) over Zenoh, until
+//! Ctrl-C.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use bus_schemas::{Bus, Command as BusCommand, Role};
+use solver::BackendChoice;
+
+use crate::cli::{Failed, emit};
+use crate::supervisor::{STOP_GRACE, Starting, await_hello, describe, fresh_prefix, reap};
+
+/// `lsmdp serve` services.
+#[derive(clap::Subcommand)]
+pub(crate) enum ServeCommand {
+    /// A solver host: a solver, and a bridge that serves runs on other hosts over Zenoh.
+    Solver(SolverHostArgs),
+}
+
+/// `lsmdp serve solver` flags.
+#[derive(clap::Args)]
+pub(crate) struct SolverHostArgs {
+    /// The Zenoh endpoints to listen on, comma-separated (tcp/0.0.0.0:7447 for every interface).
+    #[arg(long, value_delimiter = ',', default_value = "tcp/127.0.0.1:7447", value_parser = crate::launch_file::parse_endpoint)]
+    listen: Vec<String>,
+    /// How runs' logs name this host [default: the machine's name].
+    #[arg(long)]
+    name: Option<String>,
+    /// The layout this host solves [default: the built-in small world]; runs of another layout refuse it.
+    #[arg(long, value_name = "FILE")]
+    layout: Option<PathBuf>,
+    /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    backend: BackendChoice,
+    /// A Zenoh configuration file (JSON5), for TLS (see the README).
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// This host's bus prefix [default: a fresh one].
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
+    prefix: Option<String>,
+    /// More lsmdp-solver flags (--threads, --cache-mib, --memory-mib, ...), after `--`.
+    #[arg(last = true, value_name = "SOLVER FLAGS")]
+    solver_flags: Vec<String>,
+}
+
+pub(crate) fn run(command: ServeCommand) -> anyhow::Result<ExitCode> {
+    let ServeCommand::Solver(args) = command;
+    let layout = match &args.layout {
+        Some(path) => {
+            world::Layout::load(path)?;
+            Some(world::Layout::anchored(Path::new(""), path))
+        }
+        None => None,
+    };
+    let prefix = args.prefix.clone().unwrap_or_else(fresh_prefix);
+    let bus = Bus::join(&prefix, "launcher")?;
+    let hello = bus.hello_subscriber()?;
+    let commands = bus.command_publisher()?;
+    let token = bus_schemas::new_run_token();
+    let bin_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let layout_flag: Vec<String> = layout
+        .iter()
+        .flat_map(|l| ["--layout".to_string(), l.display().to_string()])
+        .collect();
+    let backend = clap::ValueEnum::to_possible_value(&args.backend).expect("no skipped variants");
+    let mut solver_args = vec![
+        "--prefix".to_string(),
+        prefix.clone(),
+        "--backend".into(),
+        backend.get_name().into(),
+    ];
+    solver_args.extend(layout_flag.iter().cloned());
+    solver_args.extend(args.solver_flags.iter().cloned());
+    let mut bridge_args = vec![
+        "host".into(),
+        "--prefix".into(),
+        prefix.clone(),
+        "--listen".into(),
+        args.listen.join(","),
+    ];
+    bridge_args.extend(layout_flag);
+    if let Some(name) = &args.name {
+        bridge_args.extend(["--name".into(), name.clone()]);
+    }
+    if let Some(config) = &args.zenoh_config {
+        bridge_args.extend(["--zenoh-config".into(), config.display().to_string()]);
+    }
+    let mut children: Vec<(&str, Child)> = Vec::new();
+    let started = (|| -> anyhow::Result<()> {
+        for (name, exe, role, argv) in [
+            ("solver", "lsmdp-solver", Role::Solver, &solver_args),
+            ("bridge", "lsmdp-bridge", Role::Bridge, &bridge_args),
+        ] {
+            let mut child = spawn(&bin_dir.join(exe), argv, token)?;
+            let starting = Starting {
+                name,
+                role,
+                robot: 0,
+                log: None,
+            };
+            let ready = await_hello(&bus, &hello, &mut child, &starting);
+            children.push((name, child));
+            ready?;
+        }
+        Ok(())
+    })();
+    let ending = started.and_then(|()| {
+        emit(&format!(
+            "lsmdp serve solver: serving on {} (bus {prefix}); Ctrl-C to stop\n",
+            args.listen.join(", ")
+        ))?;
+        watch(&bus, &mut children)
+    });
+    let _ = bus.send(
+        &commands,
+        BusCommand::new(BusCommand::STOP, token),
+        "lsmdp/control/command",
+    );
+    let deadline = Instant::now() + STOP_GRACE;
+    for (_, child) in &mut children {
+        reap(child, deadline);
+    }
+    drop((hello, commands));
+    drop(bus);
+    Bus::remove_leftovers(&prefix);
+    ending.map(|()| ExitCode::SUCCESS)
+}
+
+/// Waits for Ctrl-C (or SIGTERM); a process that ends first ends the host.
+fn watch(bus: &Bus, children: &mut [(&str, Child)]) -> anyhow::Result<()> {
+    loop {
+        if !bus.wait(Duration::from_millis(200)) {
+            eprintln!("lsmdp serve solver: stopping");
+            return Ok(());
+        }
+        for (name, child) in children.iter_mut() {
+            if let Some(status) = child.try_wait()? {
+                return Err(Failed(format!("the {name} {}; the host stops", describe(status))).into());
+            }
+        }
+    }
+}
+
+/// Starts one of the host's processes, its output on this terminal.
+fn spawn(exe: &Path, args: &[String], token: u64) -> anyhow::Result<Child> {
+    if !exe.exists() {
+        bail!(
+            "{} is missing (build the workspace: cargo build --release --workspace)",
+            exe.display()
+        );
+    }
+    Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
+        .env(bus_schemas::RUN_TOKEN, token.to_string())
+        .spawn()
+        .with_context(|| format!("cannot start {}", exe.display()))
+}

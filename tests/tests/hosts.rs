@@ -1,0 +1,361 @@
+//! Beyond one machine: solver hosts (`lsmdp serve solver`) and runs that use
+//! them (`lsmdp run --solver`), each on its own iceoryx2 prefix, joined only
+//! by Zenoh on the loopback (and, where the machine allows it, across two
+//! network namespaces joined by a veth pair). Every episode must record what
+//! `lsmdp play` records.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use bus_schemas::Role;
+use lsmdp_tests::*;
+
+const TINY: &str = "scenarios/layouts/tiny.toml";
+
+/// A solver host started by the test: `lsmdp serve solver`, its output in a file.
+struct SolverHost {
+    child: Child,
+    endpoint: String,
+    /// Its solver's and bridge's pids, from their hellos.
+    solver: u32,
+    bridge: u32,
+    output: PathBuf,
+}
+
+impl SolverHost {
+    /// Starts a host of `layout` listening on a free loopback port; waits until it serves.
+    fn start(dir: &Path, name: &str, layout: &str) -> SolverHost {
+        SolverHost::start_at(dir, name, layout, &format!("tcp/127.0.0.1:{}", free_port()), &[])
+    }
+
+    /// Starts a host listening on `endpoint`, run under `wrapper` (such as `ip netns exec NS`).
+    fn start_at(dir: &Path, name: &str, layout: &str, endpoint: &str, wrapper: &[&str]) -> SolverHost {
+        let host_prefix = prefix(name);
+        let mut watcher = Watcher::join(&host_prefix);
+        let output = dir.join(format!("{name}.out"));
+        let file = std::fs::File::create(&output).unwrap();
+        let args = [
+            "serve",
+            "solver",
+            "--listen",
+            endpoint,
+            "--name",
+            name,
+            "--layout",
+            layout,
+            "--backend",
+            "cpu",
+            "--prefix",
+            &host_prefix,
+        ];
+        let child = wrapped(wrapper, &args)
+            .stdin(Stdio::null())
+            .stdout(file.try_clone().unwrap())
+            .stderr(file)
+            .spawn()
+            .expect("lsmdp serve starts");
+        let solver = watcher.pid_of(Role::Solver, 0, Duration::from_secs(60));
+        let bridge = watcher.pid_of(Role::Bridge, 0, Duration::from_secs(60));
+        SolverHost {
+            child,
+            endpoint: endpoint.to_string(),
+            solver,
+            bridge,
+            output,
+        }
+    }
+
+    /// The host as a machine that dies: every process of it SIGKILLed at once.
+    fn crash(mut self) {
+        for pid in [self.bridge, self.solver, self.child.id()] {
+            kill(pid, "-KILL");
+        }
+        let _ = self.child.wait();
+    }
+
+    /// Ctrl-C, and its output.
+    fn stop(mut self) -> String {
+        kill(self.child.id(), "-INT");
+        let _ = self.child.wait();
+        std::fs::read_to_string(&self.output).unwrap_or_default()
+    }
+}
+
+/// `lsmdp ARGS` in the repository root, run under `wrapper` when it is not empty.
+fn wrapped(wrapper: &[&str], args: &[&str]) -> Command {
+    if wrapper.is_empty() {
+        return command(args);
+    }
+    let mut c = Command::new(wrapper[0]);
+    c.args(&wrapper[1..])
+        .arg(binary("lsmdp"))
+        .args(args)
+        .current_dir(root());
+    c
+}
+
+/// A loopback port nothing listens on now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// `lsmdp run --solver ENDPOINTS ARGS` on a fresh prefix, to its end.
+fn run_with(dir: &Path, name: &str, endpoints: &[&str], args: &[&str], wrapper: &[&str]) -> (PathBuf, String) {
+    let out = dir.join(name);
+    let run_prefix = prefix(name);
+    let solver = endpoints.join(",");
+    let mut all = vec![
+        "run",
+        "--prefix",
+        &run_prefix,
+        "--out",
+        out.to_str().unwrap(),
+        "--solver",
+        &solver,
+    ];
+    all.extend_from_slice(args);
+    let child = wrapped(wrapper, &all)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("lsmdp run starts");
+    let o = finish(child);
+    let printed = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{name}: the run failed: {printed}{}\nbridge log: {}",
+        String::from_utf8_lossy(&o.stderr),
+        std::fs::read_to_string(out.join("bridge.log")).unwrap_or_default()
+    );
+    (out, printed)
+}
+
+#[test]
+fn a_run_on_a_remote_solver_host_records_what_play_does() {
+    let dir = scratch("remote_solver");
+    let host = SolverHost::start(&dir, "hostone", TINY);
+    let episode = ["--layout", TINY, "--ticks", "12"];
+    let (out, printed) = run_with(&dir, "run", &[&host.endpoint], &episode, &[]);
+    assert!(
+        printed.contains("solver host hostone"),
+        "the launcher names its solver host: {printed}"
+    );
+    assert_same_as_play(&dir, &out, &episode, "a run on a remote solver");
+    // No local solver: the launcher started a bridge in its place.
+    assert!(!out.join("solver.log").exists() && out.join("bridge.log").exists());
+    let served = host.stop();
+    assert!(served.contains("listening on"), "{served}");
+}
+
+#[test]
+fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
+    let mut moments = Moments::new();
+    for (layout, ticks) in [(TINY, 40), (TINY, 40), ("scenarios/layouts/small.toml", 8)] {
+        let dir = scratch("failover");
+        let first = SolverHost::start(&dir, "first", layout);
+        let second = SolverHost::start(&dir, "second", layout);
+        let ticks_text = ticks.to_string();
+        let episode = ["--layout", layout, "--ticks", &ticks_text];
+        let run = start_run_with_solvers(&dir, &[&first.endpoint, &second.endpoint], &episode);
+        let StartedRun {
+            out,
+            mut watcher,
+            child,
+            ..
+        } = run;
+        let at = moments.pick(1..ticks as u64 - 2) as u32;
+        watcher.until_tick(at, LONG);
+        std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
+        eprintln!("{layout}: the first host dies at tick {at}");
+        first.crash();
+        let o = finish(child);
+        let printed = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(
+            o.status.success(),
+            "{layout}, host killed at tick {at}: {printed}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            printed.contains("solver host first") && printed.contains("is gone"),
+            "the launcher reports the lost host: {printed}"
+        );
+        assert_same_as_play(
+            &dir,
+            &out,
+            &episode,
+            &format!("{layout}, the first host killed at tick {at}"),
+        );
+        second.stop();
+    }
+}
+
+/// `lsmdp run` on the remote solvers at `endpoints`, watched (see [`start_run`]).
+fn start_run_with_solvers(dir: &Path, endpoints: &[&str], episode: &[&str]) -> StartedRun {
+    let solver = endpoints.join(",");
+    let mut args = vec!["--solver", &solver];
+    args.extend_from_slice(episode);
+    let mut run = start_run("failover_run", &args);
+    run.dir = dir.to_path_buf();
+    run
+}
+
+#[test]
+fn a_bridge_of_another_schema_version_is_refused_in_one_line() {
+    let dir = scratch("schema");
+    let host = SolverHost::start(&dir, "current", TINY);
+    let old = bus_schemas::SCHEMA_VERSION - 1;
+    let o = Command::new(binary("lsmdp-bridge"))
+        .args([
+            "run",
+            "--prefix",
+            &prefix("oldbridge"),
+            "--solver",
+            &host.endpoint,
+            "--host-timeout-s",
+            "3",
+        ])
+        .env("LSMDP_TEST_SCHEMA_VERSION", old.to_string())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(4),
+        "a bridge with no usable host cannot go on: {err}"
+    );
+    let versions =
+        |line: &&str| line.contains(&format!("version {old}")) && line.contains(&format!("version {}", old + 1));
+    let refusals: Vec<&str> = err.lines().filter(|l| l.starts_with("lsmdp-bridge: refused")).collect();
+    assert!(
+        refusals.len() == 1 && refusals.iter().all(versions),
+        "the old bridge refuses the host once: {err}"
+    );
+    // The host, for its part, refuses the old bridge: one line naming both versions.
+    let said = host.stop();
+    let refusals: Vec<&str> = said
+        .lines()
+        .filter(|l| l.starts_with("lsmdp-bridge: refused"))
+        .collect();
+    assert!(
+        refusals.len() == 1 && refusals.iter().all(versions),
+        "the host refuses the old bridge once: {said}"
+    );
+}
+
+#[test]
+fn two_runs_on_one_zenoh_network_do_not_meet() {
+    // Two episodes at once on one host, told apart by their prefixes: each
+    // gets its own answers, so each records what play does.
+    let dir = scratch("two_runs");
+    let host = SolverHost::start(&dir, "shared", TINY);
+    let episodes = [
+        ["--layout", TINY, "--ticks", "30", "--scenario", "77"],
+        ["--layout", TINY, "--ticks", "30", "--scenario", "12"],
+    ];
+    let endpoint = host.endpoint.clone();
+    let runs: Vec<(PathBuf, String)> = std::thread::scope(|s| {
+        let handles: Vec<_> = episodes
+            .iter()
+            .enumerate()
+            .map(|(i, episode)| {
+                let (dir, endpoint) = (&dir, &endpoint);
+                s.spawn(move || run_with(dir, &format!("run{i}"), &[endpoint], episode, &[]))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for ((out, _), episode) in runs.iter().zip(&episodes) {
+        assert_same_as_play(&dir, out, episode, &format!("run of scenario {}", episode[5]));
+    }
+    let a = comparable(&std::fs::read_to_string(runs[0].0.join("record.jsonl")).unwrap());
+    let b = comparable(&std::fs::read_to_string(runs[1].0.join("record.jsonl")).unwrap());
+    assert_ne!(a, b, "the two scenarios must differ for the test to tell them apart");
+    host.stop();
+}
+
+/// Two network namespaces joined by a veth pair, removed on drop.
+struct Namespaces {
+    names: [String; 2],
+}
+
+impl Namespaces {
+    /// The pair, or why this machine cannot make one.
+    fn make() -> Result<Namespaces, String> {
+        let id = std::process::id() % 100_000;
+        let names = [format!("lsmdp{id}a"), format!("lsmdp{id}b")];
+        let ip = |args: &[&str]| -> Result<(), String> {
+            let o = Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
+            match o.status.success() {
+                true => Ok(()),
+                false => Err(format!(
+                    "ip {}: {}",
+                    args.join(" "),
+                    String::from_utf8_lossy(&o.stderr).trim()
+                )),
+            }
+        };
+        ip(&["netns", "add", &names[0]])?;
+        let made = Namespaces { names: names.clone() };
+        ip(&["netns", "add", &names[1]])?;
+        let [a, b] = [format!("lz{id}a"), format!("lz{id}b")];
+        ip(&[
+            "link", "add", &a, "netns", &names[0], "type", "veth", "peer", "name", &b, "netns", &names[1],
+        ])?;
+        for (ns, link, address) in [(&names[0], &a, "10.213.7.1/24"), (&names[1], &b, "10.213.7.2/24")] {
+            ip(&["-n", ns, "addr", "add", address, "dev", link])?;
+            ip(&["-n", ns, "link", "set", link, "up"])?;
+            ip(&["-n", ns, "link", "set", "lo", "up"])?;
+        }
+        Ok(made)
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        for ns in &self.names {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
+
+#[test]
+fn a_solver_host_in_another_network_namespace_serves_a_run() {
+    let namespaces = match Namespaces::make() {
+        Ok(n) => n,
+        Err(why) => {
+            eprintln!("skipped: network namespaces are not available here ({why})");
+            return;
+        }
+    };
+    let dir = scratch("netns");
+    let [host_ns, run_ns] = &namespaces.names;
+    let host = SolverHost::start_at(
+        &dir,
+        "nshost",
+        TINY,
+        "tcp/10.213.7.1:7447",
+        &["ip", "netns", "exec", host_ns],
+    );
+    let episode = ["--layout", TINY, "--ticks", "12"];
+    let started = Instant::now();
+    let (out, printed) = run_with(
+        &dir,
+        "nsrun",
+        &["tcp/10.213.7.1:7447"],
+        &episode,
+        &["ip", "netns", "exec", run_ns],
+    );
+    assert!(printed.contains("solver host nshost"), "{printed}");
+    assert_same_as_play(&dir, &out, &episode, "a run whose solver host is in another namespace");
+    eprintln!(
+        "the run across namespaces took {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    host.stop();
+}
