@@ -49,7 +49,7 @@ export LSMDP_FUZZ_FLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-
 -Cllvm-args=-sanitizer-coverage-trace-compares -Cllvm-args=-sanitizer-coverage-stack-depth \
 -Cllvm-args=-simplifycfg-branch-fold-threshold=0 --cfg fuzzing"
 # The crates fuzz/Cargo.toml optimises.
-export LSMDP_FUZZ_CRATES="world agents solver launch toml toml_parser toml_datetime serde_spanned \
+export LSMDP_FUZZ_CRATES="world agents solver launch bus_schemas toml toml_parser toml_datetime serde_spanned \
 winnow serde_json csv csv_core memchr serde_core itoa ryu zmij lsmdp_fuzz $(echo $all)"
 export RUSTC_WRAPPER="$PWD/fuzz/rustc-wrapper.sh"
 bins=()
@@ -83,6 +83,9 @@ seed record launch/tests/data/tiny-record.jsonl
 mkdir -p "$work/seeds/paper_csv"
 head -n 6 scenarios/paper-180.csv >"$work/seeds/paper_csv/head.csv"
 (head -n 1 scenarios/paper-180.csv && tail -n 5 scenarios/paper-180.csv) >"$work/seeds/paper_csv/tail.csv"
+mkdir -p "$work/seeds/frame"
+# An empty frame of host reports, behind the byte that sets the count allowed.
+printf '\x02\x5a\x4d\x53\x4c\x04\x00\x00\x00\x04\x00\x00\x00\x00\x00\x00\x00' >"$work/seeds/frame/empty.bin"
 mkdir -p "$work/seeds/mix"
 printf 'levels = [0, 1, 2]\n' >"$work/seeds/mix/three.toml"
 printf 'levels = [2]\n' >"$work/seeds/mix/one.toml"

@@ -5,15 +5,46 @@
 //! (`lsmdp run --solver`) has a bridge in the solver's place, which sends
 //! each robot's batches to one host and moves them when a host goes
 //! (`remote_solver`). Messages cross as the same fixed-layout bytes they have
-//! in shared memory, in frames that carry the schema version (`frame`),
-//! under keys that keep runs apart (`keys`).
+//! in shared memory, in frames that carry the schema version
+//! (`bus_schemas::frame`), under keys that keep runs apart (`keys`).
 
-pub mod frame;
 pub mod inbox;
 pub mod keys;
 pub mod remote_solver;
 pub mod session;
 pub mod solver_host;
+
+/// What both kinds of bridge are told.
+pub struct Common {
+    /// The bus on this host: the run's, or the solver host's own.
+    pub prefix: String,
+    /// The fingerprint of the layout ([`world::Layout::fingerprint`]): a run
+    /// and a host of different layouts refuse each other.
+    pub fingerprint: u64,
+    /// A Zenoh configuration file (JSON5; TLS, see the README).
+    pub zenoh_config: Option<std::path::PathBuf>,
+}
+
+/// Waits for the next round of a bridge's loop (something sent on the bus,
+/// or `timeout`): false once it is to end (STOP from its launcher, a
+/// signal, or its launcher gone), said on stderr.
+pub(crate) fn next_round(
+    bus: &bus_schemas::Bus,
+    commands: &bus_schemas::Sub<bus_schemas::Command>,
+    timeout: std::time::Duration,
+) -> Result<bool, Failure> {
+    if !bus.wait(timeout) {
+        eprintln!("lsmdp-bridge: terminated");
+        return Ok(false);
+    }
+    while let Some(c) = commands.receive().map_err(receive_failed)? {
+        if bus.obeys(&c) && c.command == bus_schemas::Command::STOP {
+            eprintln!("lsmdp-bridge: stop");
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
 
 /// Why a bridge stopped.
 #[derive(Debug)]

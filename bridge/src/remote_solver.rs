@@ -16,31 +16,26 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    ActiveSolve, Bus, Command, FALLBACK_POLL, HostReport, MAX_BATCH, Pub, Role, SolveRequestMsg, SolveResultMsg,
-    SolverStatsMsg,
+    ActiveSolve, Bus, FALLBACK_POLL, HostReport, MAX_BATCH, Pub, Role, SolveRequestMsg, SolveResultMsg, SolverStatsMsg,
 };
 use zenoh::Wait;
 use zenoh::query::{ConsolidationMode, Reply};
 use zenoh::sample::SampleKind;
 
-use crate::frame::{self, FrameError};
 use crate::inbox::{Postbox, inbox};
 use crate::keys::{self, HostToken};
-use crate::{Failure, session};
+use crate::{Common, Failure, session};
+use bus_schemas::frame::{self, FrameError};
 
 /// What a run's bridge is told.
 pub struct RunOptions {
-    /// The run's bus.
-    pub prefix: String,
+    /// The run's bus, its layout and the Zenoh configuration.
+    pub common: Common,
     /// The solver hosts' Zenoh endpoints.
     pub connect: Vec<String>,
     /// How long the run may be without a usable solver host (at the start
     /// and after the last one goes) before the bridge gives up.
     pub host_timeout: Duration,
-    /// The fingerprint of the run's layout: hosts serving another are refused.
-    pub fingerprint: u64,
-    /// A Zenoh configuration file (TLS).
-    pub zenoh_config: Option<std::path::PathBuf>,
 }
 
 /// What Zenoh delivers to the loop.
@@ -88,18 +83,18 @@ const SOLVE_TIMEOUT: Duration = Duration::from_secs(24 * 3600);
 /// Carries the run's batches to solver hosts until STOP, a signal, the end
 /// of its launcher, or no usable host for `host_timeout`.
 pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
-    let bus = Bus::join(&options.prefix, "bridge")?;
+    let bus = Bus::join(&options.common.prefix, "bridge")?;
     let commands = bus.command_subscriber()?;
     let server = bus.solve_server()?;
     let stats_out = bus.stats_publisher()?;
     let reports = bus.host_report_publisher()?;
-    let session = session::open(&[], &options.connect, options.zenoh_config.as_deref())?;
+    let session = session::open(&[], &options.connect, options.common.zenoh_config.as_deref())?;
     let zid = session.zid().to_string();
     let schema = bus_schemas::announced_schema();
-    let (inbox, postbox) = inbox(&options.prefix)?;
+    let (inbox, postbox) = inbox(&options.common.prefix)?;
     let _token = session
         .liveliness()
-        .declare_token(keys::run_bridge_token(&options.prefix, &zid, schema))
+        .declare_token(keys::run_bridge_token(&options.common.prefix, &zid, schema))
         .wait()
         .map_err(crate::zenoh_failed("announce this run"))?;
     let post = postbox.clone();
@@ -142,15 +137,8 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
             true => Duration::from_millis(20),
             false => FALLBACK_POLL,
         };
-        if !bus.wait(timeout) {
-            eprintln!("lsmdp-bridge: terminated");
+        if !crate::next_round(&bus, &commands, timeout)? {
             return Ok(());
-        }
-        while let Some(c) = commands.receive().map_err(crate::receive_failed)? {
-            if bus.obeys(&c) && c.command == Command::STOP {
-                eprintln!("lsmdp-bridge: stop");
-                return Ok(());
-            }
         }
         while let Some(event) = inbox.next() {
             run.handle(event)?;
@@ -244,10 +232,10 @@ impl Run<'_> {
                 "it speaks bus schema version {}, this build speaks version {}",
                 token.schema, self.schema
             ))
-        } else if token.fingerprint != self.options.fingerprint {
+        } else if token.fingerprint != self.options.common.fingerprint {
             Some(format!(
                 "it serves another layout (fingerprint {:016x}, this run's is {:016x})",
-                token.fingerprint, self.options.fingerprint
+                token.fingerprint, self.options.common.fingerprint
             ))
         } else {
             None
@@ -366,7 +354,7 @@ impl Run<'_> {
             let id = self.next_id;
             self.next_id += 1;
             let b = &self.batches[i];
-            let key = keys::solve(&zid, &self.options.prefix, b.client);
+            let key = keys::solve(&zid, &self.options.common.prefix, b.client);
             let (post, ended) = (self.postbox.clone(), Ended(id, self.postbox.clone()));
             let sent = self
                 .session

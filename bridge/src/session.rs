@@ -1,6 +1,6 @@
 //! Opening the Zenoh session of a bridge: a peer on the endpoints the user
-//! names, nothing found by multicast, connections retried while a peer is
-//! down, so a bridge may start before the host it connects to.
+//! names and no others (no multicast, no gossip), connections retried while
+//! a peer is down, so a bridge may start before the host it connects to.
 
 use zenoh::{Config, Session, Wait};
 
@@ -25,8 +25,10 @@ pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Pa
         ("mode", "\"peer\"".to_string()),
         ("listen/endpoints", json(listen)),
         ("connect/endpoints", json(connect)),
-        // Only the hosts named: no multicast discovery on the user's network.
+        // Only the hosts named: no multicast discovery on the user's network,
+        // and no peers of peers (a run uses the solver hosts it names).
         ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
         // Open at once, and keep trying a host that is not up (yet, or again).
         ("connect/timeout_ms", "0".into()),
         ("connect/exit_on_failure", "false".into()),
@@ -52,7 +54,11 @@ pub fn parse_endpoint(text: &str) -> Result<String, String> {
         .parse()
         .map_err(|e| format!("`{text}` is not a Zenoh endpoint such as tcp/127.0.0.1:7447: {e}"))?;
     match endpoint.protocol().as_str() {
-        "tcp" | "tls" => Ok(text.to_string()),
+        "tcp" => Ok(text.to_string()),
+        "tls" if cfg!(feature = "tls") => Ok(text.to_string()),
+        "tls" => Err(format!(
+            "`{text}`: this build has no TLS (build lsmdp-bridge with --features bridge/tls)"
+        )),
         other => Err(format!("`{text}`: this build carries tcp and tls, not {other}")),
     }
 }

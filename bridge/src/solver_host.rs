@@ -8,27 +8,23 @@
 use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
-use bus_schemas::{Bus, Command, FALLBACK_POLL, MAX_BATCH, PendingSolve, Role, SolveClient, SolveRequestMsg};
+use bus_schemas::{Bus, FALLBACK_POLL, MAX_BATCH, PendingSolve, Role, SolveClient, SolveRequestMsg};
 use zenoh::Wait;
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
-use crate::frame::{self, FrameError};
 use crate::inbox::inbox;
-use crate::{Failure, keys, session};
+use crate::{Common, Failure, keys, session};
+use bus_schemas::frame::{self, FrameError};
 
 /// What a solver host's bridge is told.
 pub struct HostOptions {
-    /// The bus of this host's solver.
-    pub prefix: String,
+    /// The bus of this host's solver, its layout and the Zenoh configuration.
+    pub common: Common,
     /// The Zenoh endpoints it listens on.
     pub listen: Vec<String>,
     /// How runs' logs name it.
     pub name: String,
-    /// The fingerprint of its solver's layout: runs of another layout refuse it.
-    pub fingerprint: u64,
-    /// A Zenoh configuration file (TLS).
-    pub zenoh_config: Option<std::path::PathBuf>,
 }
 
 /// What Zenoh delivers to the loop.
@@ -68,13 +64,13 @@ const MAX_REMOTE_CLIENTS: usize = 28;
 /// Serves batches from the Zenoh network until STOP, a signal, or the end
 /// of the `lsmdp serve solver` that started it.
 pub fn serve(options: &HostOptions) -> Result<(), Failure> {
-    let bus = Bus::join(&options.prefix, "bridge")?;
+    let bus = Bus::join(&options.common.prefix, "bridge")?;
     let commands = bus.command_subscriber()?;
     let stats = bus.stats_subscriber()?;
-    let session = session::open(&options.listen, &[], options.zenoh_config.as_deref())?;
+    let session = session::open(&options.listen, &[], options.common.zenoh_config.as_deref())?;
     let zid = session.zid().to_string();
     let schema = bus_schemas::announced_schema();
-    let (inbox, postbox) = inbox(&options.prefix)?;
+    let (inbox, postbox) = inbox(&options.common.prefix)?;
     let post = postbox.clone();
     let _queryable = session
         .declare_queryable(keys::solve_queries(&zid))
@@ -95,7 +91,12 @@ pub fn serve(options: &HostOptions) -> Result<(), Failure> {
         .map_err(crate::zenoh_failed("publish the solver's counters"))?;
     let _token = session
         .liveliness()
-        .declare_token(keys::host_token(&zid, schema, options.fingerprint, &options.name))
+        .declare_token(keys::host_token(
+            &zid,
+            schema,
+            options.common.fingerprint,
+            &options.name,
+        ))
         .wait()
         .map_err(crate::zenoh_failed("announce this host"))?;
     let _hello = bus.say_hello(Role::Bridge, 0)?;
@@ -114,19 +115,13 @@ pub fn serve(options: &HostOptions) -> Result<(), Failure> {
     };
     loop {
         let waiting = host.flights.iter().any(|f| f.pending.is_none());
-        if !bus.wait(if waiting {
+        let timeout = if waiting {
             Duration::from_millis(20)
         } else {
             FALLBACK_POLL
-        }) {
-            eprintln!("lsmdp-bridge: terminated");
+        };
+        if !crate::next_round(&bus, &commands, timeout)? {
             return Ok(());
-        }
-        while let Some(c) = commands.receive().map_err(crate::receive_failed)? {
-            if bus.obeys(&c) && c.command == Command::STOP {
-                eprintln!("lsmdp-bridge: stop");
-                return Ok(());
-            }
         }
         while let Some(event) = inbox.next() {
             match event {

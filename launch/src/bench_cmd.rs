@@ -39,6 +39,9 @@ pub(crate) enum BenchCommand {
     /// for levels 1-3 on the tiny, small and medium worlds, and the paper
     /// world's cold level-0 solve and level-1 tick 0.
     Scaling(ScalingArgs),
+    /// Round trips and throughput of solve requests through iceoryx2 alone
+    /// and through the Zenoh bridge on the loopback, and their share of a tick.
+    Bus(crate::bus_bench_cmd::BusBenchArgs),
 }
 
 /// `lsmdp bench solver` flags.
@@ -71,6 +74,7 @@ pub(crate) fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Solver(args) => solver_bench(args),
         BenchCommand::Scaling(args) => scaling_cmd::run(args),
+        BenchCommand::Bus(args) => crate::bus_bench_cmd::run(args),
     }
 }
 

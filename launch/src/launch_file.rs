@@ -282,7 +282,8 @@ impl LaunchFile {
         let remote = self.solver_hosts().len();
         if count(Kind::World) != 1 || (remote == 0 && count(Kind::Solver) != 1) {
             return Err(
-                "a run needs exactly one world process, and one solver or solvers that are all on other hosts".into(),
+                "a run needs exactly one solver and one world process (or, for the solver, solvers all on other hosts)"
+                    .into(),
             );
         }
         if remote > 0 && remote != count(Kind::Solver) {

@@ -5,6 +5,7 @@
 //! It may use every crate of the workspace.
 
 mod bench_cmd;
+mod bus_bench_cmd;
 mod clean_cmd;
 pub mod cli;
 #[cfg(feature = "eval")]

@@ -34,6 +34,9 @@ pub(crate) struct RunArgs {
     /// Solver hosts to use instead of a solver here, comma-separated Zenoh endpoints of `lsmdp serve solver`s (tcp/HOST:7447[,tcp/HOST2:7447]).
     #[arg(long, value_name = "ENDPOINTS", value_delimiter = ',', value_parser = crate::launch_file::parse_endpoint)]
     solver: Vec<String>,
+    /// A Zenoh configuration file (JSON5) for the bridge to the solver hosts: TLS, see the README.
+    #[arg(long, value_name = "FILE", requires = "solver")]
+    zenoh_config: Option<PathBuf>,
     /// What plays yellow.
     #[arg(long, value_enum, default_value_t = AgentKind::Social)]
     yellow: AgentKind,
@@ -90,8 +93,13 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     let robots =
         [(args.yellow, args.yellow_plan), (args.red, args.red_plan)].map(|(kind, plan)| RobotChoice { kind, plan });
-    let file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots)
+    let mut file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots)
         .with_remote_solvers(&args.solver);
+    if let Some(config) = &args.zenoh_config {
+        for p in file.processes.iter_mut().filter(|p| p.host.is_some()) {
+            p.args.extend(["--zenoh-config".into(), config.display().to_string()]);
+        }
+    }
     args.output.run(&file)
 }
 

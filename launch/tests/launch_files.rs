@@ -111,3 +111,45 @@ fn a_human_gets_an_hour_unless_told_otherwise() {
         .deadline_ms = Some(5);
     assert_eq!(file.robot_deadline_ms(1), 5);
 }
+
+#[test]
+fn solvers_on_other_hosts_are_checked() {
+    let remote = examples()
+        .into_iter()
+        .find(|p| p.ends_with("remote-solvers.toml"))
+        .unwrap();
+    let file = LaunchFile::load(&remote).unwrap();
+    assert_eq!(file.solver_hosts(), ["tcp/10.0.0.2:7447", "tcp/10.0.0.3:7447"]);
+    let robots = "[[process]]\nname = \"y\"\nkind = \"social\"\nrobot = 0\n[[process]]\nname = \"r\"\nkind = \"social\"\nrobot = 1\n";
+    let load = |extra: &str| {
+        let dir = std::env::temp_dir().join(format!("lsmdp-launch-hosts-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("h{}.toml", extra.len()));
+        std::fs::write(&path, format!("{robots}{extra}")).unwrap();
+        LaunchFile::load(&path).map_err(|e| e.problem)
+    };
+    let solver = |name: &str, host: Option<&str>| {
+        let host = host.map_or(String::new(), |h| format!("host = \"{h}\"\n"));
+        format!("[[process]]\nname = \"{name}\"\nkind = \"solver\"\n{host}")
+    };
+    let world = "[[process]]\nname = \"world\"\nkind = \"world\"\n";
+    let two = format!(
+        "{}{}{world}",
+        solver("a", Some("tcp/h1:7447")),
+        solver("b", Some("tcp/h2:7447"))
+    );
+    assert_eq!(load(&two).unwrap().solver_hosts().len(), 2);
+    let mixed = format!("{}{}{world}", solver("a", None), solver("b", Some("tcp/h2:7447")));
+    assert!(load(&mixed).unwrap_err().contains("not both"));
+    let bad = format!("{}{world}", solver("a", Some("h1:7447")));
+    assert!(load(&bad).unwrap_err().contains("process a: host `h1:7447`"));
+    let world_elsewhere = format!(
+        "{}[[process]]\nname = \"world\"\nkind = \"world\"\nhost = \"tcp/h:7447\"\n",
+        solver("a", None)
+    );
+    assert!(
+        load(&world_elsewhere)
+            .unwrap_err()
+            .contains("only solvers run on other hosts")
+    );
+}

@@ -285,3 +285,16 @@ pub fn finish(mut child: Child) -> Output {
         stderr,
     }
 }
+
+/// The launcher's stdout once it has exited 0 (see [`finish`]); fails the
+/// test with both its outputs otherwise. `what` says which run.
+pub fn finish_ok(child: Child, what: &str) -> String {
+    let o = finish(child);
+    let printed = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{what}: {printed}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    printed
+}

@@ -44,13 +44,7 @@ fn disturbed_run_on(
     watcher.until_tick(tick, LONG);
     std::thread::sleep(Duration::from_millis(moments.pick(0..10)));
     fault(pid);
-    let o = finish(child);
-    let printed = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert!(
-        o.status.success(),
-        "{name} at tick {tick}: {printed}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let printed = finish_ok(child, &format!("{name} at tick {tick}"));
     let play = ["--layout", world, "--levels", "1,0", "--ticks", TICKS];
     assert_same_as_play(&dir, &out, &play, &format!("{name} at tick {tick}\n{printed}"));
     printed

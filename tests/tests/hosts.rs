@@ -156,12 +156,18 @@ fn a_run_on_a_remote_solver_host_records_what_play_does() {
 #[test]
 fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
     let mut moments = Moments::new();
-    for (layout, ticks) in [(TINY, 40), (TINY, 40), ("scenarios/layouts/small.toml", 8)] {
+    // The small world at levels 1,1: its level-2 robot would take most of a
+    // minute to rebuild its tables in a debug build.
+    for (layout, levels, ticks) in [
+        (TINY, "2,1", 40),
+        (TINY, "2,1", 40),
+        ("scenarios/layouts/small.toml", "1,1", 10),
+    ] {
         let dir = scratch("failover");
         let first = SolverHost::start(&dir, "first", layout);
         let second = SolverHost::start(&dir, "second", layout);
         let ticks_text = ticks.to_string();
-        let episode = ["--layout", layout, "--ticks", &ticks_text];
+        let episode = ["--layout", layout, "--ticks", &ticks_text, "--levels", levels];
         let run = start_run_with_solvers(&dir, &[&first.endpoint, &second.endpoint], &episode);
         let StartedRun {
             out,
@@ -174,13 +180,7 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
         std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
         eprintln!("{layout}: the first host dies at tick {at}");
         first.crash();
-        let o = finish(child);
-        let printed = String::from_utf8_lossy(&o.stdout).into_owned();
-        assert!(
-            o.status.success(),
-            "{layout}, host killed at tick {at}: {printed}{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        let printed = finish_ok(child, &format!("{layout}, host killed at tick {at}"));
         assert!(
             printed.contains("solver host first") && printed.contains("is gone"),
             "the launcher reports the lost host: {printed}"
@@ -193,6 +193,30 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
         );
         second.stop();
     }
+}
+
+#[test]
+fn a_run_bridge_killed_mid_episode_is_restarted_and_the_episode_completes() {
+    let mut moments = Moments::new();
+    let dir = scratch("bridge_kill");
+    let host = SolverHost::start(&dir, "steady", TINY);
+    let episode = ["--layout", TINY, "--ticks", "40"];
+    let StartedRun {
+        out,
+        mut watcher,
+        child,
+        ..
+    } = start_run_with_solvers(&dir, &[&host.endpoint], &episode);
+    let bridge = watcher.pid_of(Role::Solver, 0, Duration::from_secs(60));
+    let at = moments.pick(1..30) as u32;
+    watcher.until_tick(at, LONG);
+    std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
+    eprintln!("the run's bridge dies at tick {at}");
+    kill(bridge, "-KILL");
+    let printed = finish_ok(child, &format!("bridge killed at tick {at}"));
+    assert!(printed.contains("restarting bridge"), "{printed}");
+    assert_same_as_play(&dir, &out, &episode, &format!("the run's bridge killed at tick {at}"));
+    host.stop();
 }
 
 /// `lsmdp run` on the remote solvers at `endpoints`, watched (see [`start_run`]).

@@ -147,3 +147,27 @@ fn a_layout_named_in_a_file_is_the_file_beside_it_or_else_a_built_in_name() {
     assert_eq!(Layout::anchored(&dir, Path::new("nowhere")), dir.join("nowhere"));
     assert!(Layout::load(&Layout::anchored(&dir, Path::new("tiny"))).is_ok());
 }
+
+#[test]
+fn fingerprints_tell_layouts_apart_but_not_their_start() {
+    let names = ["paper", "medium", "small", "tiny"];
+    let prints: Vec<u64> = names
+        .iter()
+        .map(|n| Layout::builtin(n).unwrap().fingerprint())
+        .collect();
+    for i in 0..prints.len() {
+        for j in i + 1..prints.len() {
+            assert_ne!(prints[i], prints[j], "{} and {}", names[i], names[j]);
+        }
+    }
+    let tiny = include_str!("../../scenarios/layouts/tiny.toml");
+    let moved_start = tiny.replace("yellow = [0, 0]", "yellow = [0, 1]");
+    let moved_tree = tiny.replace("tree = [1, 0]", "tree = [2, 0]");
+    let print = |text: &str| Layout::from_toml(text, "t.toml").unwrap().fingerprint();
+    assert_eq!(
+        print(&moved_start),
+        prints[3],
+        "the start is not part of a solver's tables"
+    );
+    assert_ne!(print(&moved_tree), prints[3]);
+}

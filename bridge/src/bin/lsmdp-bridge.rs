@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use bridge::remote_solver::{self, RunOptions};
 use bridge::solver_host::{self, HostOptions};
-use bridge::{Failure, session};
+use bridge::{Common, Failure, session};
 use clap::{Parser, Subcommand};
 use world::Layout;
 
@@ -94,11 +94,13 @@ fn serve(mode: Mode) -> Result<(), Failure> {
             layout,
             zenoh_config,
         } => solver_host::serve(&HostOptions {
-            prefix,
+            common: Common {
+                prefix,
+                fingerprint: fingerprint(&layout)?,
+                zenoh_config,
+            },
             name: name.unwrap_or_else(machine_name),
             listen,
-            fingerprint: fingerprint(&layout)?,
-            zenoh_config,
         }),
         Mode::Run {
             prefix,
@@ -107,11 +109,13 @@ fn serve(mode: Mode) -> Result<(), Failure> {
             host_timeout_s,
             zenoh_config,
         } => remote_solver::bridge(&RunOptions {
-            prefix,
+            common: Common {
+                prefix,
+                fingerprint: fingerprint(&layout)?,
+                zenoh_config,
+            },
             connect: solver,
             host_timeout: Duration::from_secs(host_timeout_s),
-            fingerprint: fingerprint(&layout)?,
-            zenoh_config,
         }),
     }
 }

@@ -1,9 +1,9 @@
-//! What crosses the Zenoh network: a frame of fixed-layout bus messages, the
+//! What crosses the Zenoh network (the `bridge` crate): a frame of fixed-layout bus messages, the
 //! same bytes they have in iceoryx2's shared memory, behind a 16-byte header
 //! naming the schema version and the message type. Every frame is checked
 //! on arrival: a frame of another schema is refused by both versions.
 
-use bus_schemas::{HostReport, SolveRequestMsg, SolveResultMsg, SolverStatsMsg};
+use crate::{HostReport, SolveRequestMsg, SolveResultMsg, SolverStatsMsg};
 
 /// Marks a frame as ours: "LSMZ".
 const MAGIC: u32 = 0x4c53_4d5a;
@@ -19,24 +19,21 @@ pub trait Payload: bytemuck::Pod {
     const NAME: &'static str;
 }
 
-impl Payload for SolveRequestMsg {
-    const KIND: u32 = 1;
-    const NAME: &'static str = "solve requests";
+/// Implements [`Payload`] for a message type: its number and its name.
+macro_rules! payload {
+    ($($t:ty = $kind:literal, $name:literal;)*) => {$(
+        impl Payload for $t {
+            const KIND: u32 = $kind;
+            const NAME: &'static str = $name;
+        }
+    )*};
 }
 
-impl Payload for SolveResultMsg {
-    const KIND: u32 = 2;
-    const NAME: &'static str = "solve answers";
-}
-
-impl Payload for SolverStatsMsg {
-    const KIND: u32 = 3;
-    const NAME: &'static str = "solver counters";
-}
-
-impl Payload for HostReport {
-    const KIND: u32 = 4;
-    const NAME: &'static str = "host reports";
+payload! {
+    SolveRequestMsg = 1, "solve requests";
+    SolveResultMsg = 2, "solve answers";
+    SolverStatsMsg = 3, "solver counters";
+    HostReport = 4, "host reports";
 }
 
 /// Why a frame was not taken.
@@ -54,7 +51,7 @@ impl std::fmt::Display for FrameError {
             FrameError::Schema(theirs) => write!(
                 f,
                 "it speaks bus schema version {theirs}, this build speaks version {}",
-                bus_schemas::SCHEMA_VERSION
+                crate::SCHEMA_VERSION
             ),
             FrameError::Malformed(why) => f.write_str(why),
         }
@@ -87,7 +84,7 @@ pub fn decode<T: Payload>(bytes: &[u8], max: usize) -> Result<Vec<T>, FrameError
     if magic != MAGIC {
         return Err(FrameError::Malformed("not an lsmdp frame".into()));
     }
-    if schema != bus_schemas::SCHEMA_VERSION {
+    if schema != crate::SCHEMA_VERSION {
         return Err(FrameError::Schema(schema));
     }
     if kind != T::KIND {
@@ -112,7 +109,7 @@ pub fn decode<T: Payload>(bytes: &[u8], max: usize) -> Result<Vec<T>, FrameError
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bus_schemas::SCHEMA_VERSION;
+    use crate::SCHEMA_VERSION;
 
     fn report(n: u32) -> HostReport {
         HostReport::new(HostReport::JOINED, "gpu-1 (zenoh id 1f)", n)
