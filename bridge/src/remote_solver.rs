@@ -72,6 +72,8 @@ struct Batch {
     not_before: Instant,
     /// Refusals and losses so far.
     failures: u32,
+    /// The host that last refused it: its robot goes to another if one is up.
+    avoid: Option<String>,
 }
 
 /// A batch that hosts refused or lost this many times is refused to its robot.
@@ -160,6 +162,7 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
                 sent: None,
                 not_before: Instant::now(),
                 failures: 0,
+                avoid: None,
             });
         }
         // A robot that left (or gave up on a batch and sent it again) drops its request.
@@ -215,10 +218,13 @@ impl Run<'_> {
             }
             Event::Stats(key, bytes) => {
                 let zid = key.split('/').nth(2).unwrap_or_default();
-                if let (Some(host), Ok(stats)) = (self.hosts.get_mut(zid), frame::decode::<SolverStatsMsg>(&bytes, 1)) {
-                    host.queued = stats[0].queued;
+                let stats = frame::decode::<SolverStatsMsg>(&bytes, 1)
+                    .ok()
+                    .and_then(|s| s.first().copied());
+                if let (Some(host), Some(stats)) = (self.hosts.get_mut(zid), stats) {
+                    host.queued = stats.queued;
                     if host.clients > 0 {
-                        self.bus.send(&self.stats_out, stats[0], "lsmdp/solver/stats")?;
+                        self.bus.send(&self.stats_out, stats, "lsmdp/solver/stats")?;
                     }
                 }
             }
@@ -246,6 +252,9 @@ impl Run<'_> {
             self.report(HostReport::REFUSED, &token, 0);
             self.refused.push(line);
             return;
+        }
+        if self.hosts.contains_key(&token.zid) {
+            return; // announced again: it keeps its robots
         }
         eprintln!("lsmdp-bridge: solver host {} joined", token.describe());
         self.report(HostReport::JOINED, &token, 0);
@@ -331,6 +340,10 @@ impl Run<'_> {
                 eprintln!("lsmdp-bridge: host {host} did not solve a batch: {why}");
                 batch.failures += 1;
                 batch.not_before = Instant::now() + Duration::from_millis(200);
+                // Its robot tries another host next, if there is one.
+                batch.avoid = Some(host.clone());
+                let client = batch.client;
+                self.unassign(client);
             }
         }
     }
@@ -348,7 +361,8 @@ impl Run<'_> {
                 refused.push(i);
                 continue;
             }
-            let Some(zid) = self.host_for(self.batches[i].client) else {
+            let (client, avoid) = (self.batches[i].client, self.batches[i].avoid.clone());
+            let Some(zid) = self.host_for(client, avoid.as_deref()) else {
                 continue; // no host: the batch waits (see `host_timeout`)
             };
             let id = self.next_id;
@@ -396,12 +410,18 @@ impl Run<'_> {
         }
     }
 
-    /// The host serving `client`, chosen now if it has none.
-    fn host_for(&mut self, client: u128) -> Option<String> {
+    /// The host serving `client`, chosen now if it has none (another than
+    /// `avoid`, the host that last failed it, when there is one).
+    fn host_for(&mut self, client: u128, avoid: Option<&str>) -> Option<String> {
         if let Some(zid) = self.assigned.get(&client) {
             return Some(zid.clone());
         }
-        let host = self.hosts.values_mut().min_by_key(|h| (h.clients, h.queued, h.order))?;
+        let others = self.hosts.keys().any(|z| Some(z.as_str()) != avoid);
+        let host = self
+            .hosts
+            .values_mut()
+            .filter(|h| !others || Some(h.token.zid.as_str()) != avoid)
+            .min_by_key(|h| (h.clients, h.queued, h.order))?;
         host.clients += 1;
         let zid = host.token.zid.clone();
         eprintln!(
@@ -410,6 +430,15 @@ impl Run<'_> {
         );
         self.assigned.insert(client, zid.clone());
         Some(zid)
+    }
+
+    /// Takes `client` off its host: it is chosen again at its next batch.
+    fn unassign(&mut self, client: u128) {
+        if let Some(zid) = self.assigned.remove(&client)
+            && let Some(host) = self.hosts.get_mut(&zid)
+        {
+            host.clients = host.clients.saturating_sub(1);
+        }
     }
 
     /// Why the bridge gives up: no usable host for `host_timeout`.

@@ -10,9 +10,8 @@ use zenoh::{Config, Session, Wait};
 /// settings go over it.
 pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Path>) -> Result<Session, String> {
     let mut c = match config {
-        Some(path) => {
-            Config::from_file(path).map_err(|e| format!("{}: not a Zenoh configuration: {e}", path.display()))?
-        }
+        Some(path) => Config::from_file(path)
+            .map_err(|e| format!("{}: not a Zenoh configuration: {}", path.display(), one_line(&e)))?,
         None => Config::default(),
     };
     let json = |items: &[String]| {
@@ -39,12 +38,32 @@ pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Pa
     ];
     for (key, value) in settings {
         c.insert_json5(key, &value)
-            .map_err(|e| format!("Zenoh setting {key} = {value}: {e}"))?;
+            .map_err(|e| format!("Zenoh setting {key} = {value}: {}", one_line(&e)))?;
     }
     zenoh::open(c).wait().map_err(|e| {
         let endpoints = listen.join(", ");
-        format!("cannot open the Zenoh session (listening on {endpoints}): {e}")
+        format!(
+            "cannot open the Zenoh session (listening on {endpoints}): {}",
+            one_line(&e)
+        )
     })
+}
+
+/// A Zenoh error as one line, without the source location it carries.
+fn one_line(e: &dyn std::fmt::Display) -> String {
+    let text = e.to_string();
+    let joined = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ");
+    joined
+        .split(" at /")
+        .next()
+        .unwrap_or_default()
+        .trim_end_matches('.')
+        .to_string()
 }
 
 /// Checks one endpoint as `--listen` and `--solver` take it: `tcp/HOST:PORT`

@@ -52,7 +52,8 @@ struct InFlight {
     arrived: Instant,
 }
 
-/// How long a remote robot's client is kept without a batch.
+/// How long a remote robot's client is kept without a batch (a run's
+/// clients go at once when its bridge does).
 const IDLE_CLIENT: Duration = Duration::from_secs(600);
 
 /// How long a batch may wait for this host's solver to take it in.
@@ -187,7 +188,15 @@ impl Host<'_> {
         let Some((run, zid, schema)) = keys::parse_run_bridge(key) else {
             return;
         };
-        if alive && schema != self.schema && self.refused.insert(run.clone()) {
+        if !alive {
+            // The run's bridge is gone (the run ended, or its bridge restarts):
+            // its robots' clients and batches here go with it. Its tables stay
+            // in the solver's cache, where any run may use them again.
+            self.locals.retain(|origin, _| origin.0 != run);
+            self.flights.retain(|f| f.origin.0 != run);
+            return;
+        }
+        if schema != self.schema && self.refused.insert(run.clone()) {
             eprintln!(
                 "lsmdp-bridge: refused the bridge of run {run} (zenoh id {zid}): it speaks bus schema version {schema}, this build speaks version {}",
                 self.schema
@@ -199,6 +208,12 @@ impl Host<'_> {
     fn deliver(&mut self) {
         let bus = self.bus;
         let mut refusals = Vec::new();
+        let busy_origins: Vec<(String, u128)> = self
+            .flights
+            .iter()
+            .filter(|f| f.pending.is_some())
+            .map(|f| f.origin.clone())
+            .collect();
         for (i, flight) in self.flights.iter_mut().enumerate().filter(|(_, f)| f.pending.is_none()) {
             if flight.arrived.elapsed() > UNDELIVERED {
                 refusals.push((
@@ -207,10 +222,20 @@ impl Host<'_> {
                 ));
                 continue;
             }
-            let crowded = self.locals.len() >= MAX_REMOTE_CLIENTS && !self.locals.contains_key(&flight.origin);
-            if crowded {
-                refusals.push((i, format!("serves {MAX_REMOTE_CLIENTS} robots already")));
-                continue;
+            if self.locals.len() >= MAX_REMOTE_CLIENTS && !self.locals.contains_key(&flight.origin) {
+                // Full: the client idle longest makes room, unless every one has a batch here.
+                let idle = self
+                    .locals
+                    .iter()
+                    .filter(|(o, _)| !busy_origins.contains(o))
+                    .min_by_key(|(_, l)| l.last_used);
+                match idle.map(|(o, _)| o.clone()) {
+                    Some(origin) => drop(self.locals.remove(&origin)),
+                    None => {
+                        refusals.push((i, format!("serves {MAX_REMOTE_CLIENTS} robots already")));
+                        continue;
+                    }
+                }
             }
             let local = match self.locals.entry(flight.origin.clone()) {
                 std::collections::hash_map::Entry::Occupied(o) => o.into_mut(),

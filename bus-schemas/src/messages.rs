@@ -1,8 +1,10 @@
 //! The messages. Bump [`SCHEMA_VERSION`] whenever any of them changes.
 //!
 //! Every message is plain old data (`bytemuck::Pod`: `#[repr(C)]`, no
-//! padding, any bits valid), so the Zenoh bridge carries it between hosts as
-//! the same bytes it has in shared memory.
+//! padding, any bits valid, checked at compile time), so any of them can
+//! cross between hosts as the same bytes it has in shared memory; the Zenoh
+//! bridge carries solve requests, answers and the solver's counters
+//! (`crate::frame`).
 
 use iceoryx2::prelude::ZeroCopySend;
 

@@ -35,8 +35,8 @@ pub(crate) struct BusBenchArgs {
     /// Full batches (64 requests) timed per transport, for the throughput.
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     batches: u32,
-    /// Ticks of the default episode played to find a tick's batches and time.
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    /// Ticks of the default episode played to find a tick's batches and time (their mean: tick 0, which solves cold, costs most).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=1000))]
     ticks: u32,
 }
 
@@ -105,8 +105,9 @@ pub(crate) fn run(args: BusBenchArgs) -> anyhow::Result<()> {
     }
     let (batches, tick_ms) = tick_cost(&layout, args.ticks)?;
     emit(&format!(
-        "\na tick of the default episode (scenario {}, levels 2,1, in one process, CPU): {batches:.1} batches, {tick_ms:.1} ms\n",
-        world::episode::DEFAULT_SCENARIO
+        "\na tick of the default episode (scenario {}, levels 2,1, both robots in one process, CPU; the mean of its first {}): {batches:.1} batches, {tick_ms:.1} ms\n",
+        world::episode::DEFAULT_SCENARIO,
+        args.ticks
     ))?;
     for t in &timings {
         let bus_ms = batches * t.mean() / 1e3;
@@ -174,7 +175,8 @@ fn tick_cost(layout: &Layout, ticks: u32) -> anyhow::Result<(f64, f64)> {
         backend: solver::BackendChoice::Cpu,
         ..PlannerArgs::default()
     };
-    let config = planner.config(None);
+    // Pruned as `lsmdp play` and `lsmdp run` prune by default.
+    let config = planner.config(Some(&agents::args::PruneArgs::default()));
     let mut solver = local_solver(layout, &planner)?;
     let scenario =
         world::scenario::paper_scenario(world::episode::DEFAULT_SCENARIO).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -302,11 +304,14 @@ impl Processes {
                 exe.display()
             );
         }
+        let name_of = |n: usize| format!("lsmdp-bench-bus-{}-{n}.log", std::process::id());
+        let log = std::env::temp_dir().join(name_of(self.children.len() + self.prefixes.len()));
+        let output = std::fs::File::create(&log).with_context(|| format!("{}: cannot create", log.display()))?;
         let mut child = Command::new(exe)
             .args(args)
             .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stdout(output.try_clone()?)
+            .stderr(output)
             .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
             .spawn()
             .with_context(|| format!("cannot start {}", exe.display()))?;
@@ -314,7 +319,7 @@ impl Processes {
             name,
             role,
             robot: 0,
-            log: None,
+            log: Some(&log),
         };
         let ready = await_hello(&self.bus, hello, &mut child, &starting);
         self.children.push(child);

@@ -286,6 +286,24 @@ impl LaunchFile {
                     .into(),
             );
         }
+        let defaults = PlannerArgs::default();
+        let solver_flags = (
+            self.planner.backend,
+            self.planner.threads,
+            self.planner.memory_mib,
+            self.planner.cache_mib,
+        );
+        if remote > 0
+            && solver_flags
+                != (
+                    defaults.backend,
+                    defaults.threads,
+                    defaults.memory_mib,
+                    defaults.cache_mib,
+                )
+        {
+            return Err("backend, threads, memory_mib and cache_mib are the solver host's (`lsmdp serve solver --backend B -- --threads N`), not a run's on remote solvers".into());
+        }
         if remote > 0 && remote != count(Kind::Solver) {
             return Err("a run's solvers are all on this host (one) or all on other hosts (`host`), not both".into());
         }
@@ -375,8 +393,12 @@ pub fn parse_endpoint(text: &str) -> Result<String, String> {
     }
     let address = address.split('#').next().unwrap_or_default();
     let (host, port) = address.rsplit_once(':').ok_or_else(|| why("has no port"))?;
-    if host.is_empty() || port.parse::<u16>().is_err() {
-        return Err(why("has no host or a port that is not 1 to 65535"));
+    let host_chars = |c: char| c.is_ascii_alphanumeric() || ".-_[]:".contains(c);
+    if host.is_empty() || !host.chars().all(host_chars) {
+        return Err(why("has no host name or address"));
+    }
+    if port.parse::<u16>().is_err() || port == "0" {
+        return Err(why("has a port that is not 1 to 65535"));
     }
     Ok(text.to_string())
 }

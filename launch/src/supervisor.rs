@@ -288,7 +288,7 @@ fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> anyhow::Res
         let line = match r.event {
             HostReport::JOINED => format!("solver host {} serves this run", r.name()),
             HostReport::LOST => format!(
-                "solver host {} is gone (it runs on another host: this launcher cannot restart it); its {} robots' batches go to the other hosts",
+                "solver host {} is gone (it runs on another host: this launcher cannot restart it); the batches of its {} robots go to another host once one is up",
                 r.name(),
                 r.clients
             ),

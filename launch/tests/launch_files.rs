@@ -143,6 +143,11 @@ fn solvers_on_other_hosts_are_checked() {
     assert!(load(&mixed).unwrap_err().contains("not both"));
     let bad = format!("{}{world}", solver("a", Some("h1:7447")));
     assert!(load(&bad).unwrap_err().contains("process a: host `h1:7447`"));
+    let with_backend = format!("[planner]\nbackend = \"cpu\"\n{two}");
+    let refused = load(&with_backend).unwrap_err();
+    assert!(refused.contains("are the solver host's"), "{refused}");
+    let port_zero = format!("{}{world}", solver("a", Some("tcp/h1:0")));
+    assert!(load(&port_zero).unwrap_err().contains("1 to 65535"));
     let world_elsewhere = format!(
         "{}[[process]]\nname = \"world\"\nkind = \"world\"\nhost = \"tcp/h:7447\"\n",
         solver("a", None)

@@ -126,14 +126,23 @@ impl Watcher {
     pub fn pid_of(&mut self, role: Role, robot: u32, timeout: Duration) -> u32 {
         let started = Instant::now();
         loop {
-            while let Some(h) = self.hello.receive().unwrap() {
-                if h.role == role as u32 && (role != Role::Agent || h.robot == robot) {
-                    return h.pid;
-                }
+            if let Some(pid) = self.next_hello(role, robot) {
+                return pid;
             }
             assert!(started.elapsed() < timeout, "no hello from {role:?} {robot}");
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+
+    /// The pid of the next hello from a process of `role` (robot `robot`)
+    /// that has arrived, if one has; the hellos before it are passed over.
+    pub fn next_hello(&mut self, role: Role, robot: u32) -> Option<u32> {
+        while let Some(h) = self.hello.receive().unwrap() {
+            if h.role == role as u32 && (role != Role::Agent || h.robot == robot) {
+                return Some(h.pid);
+            }
+        }
+        None
     }
 }
 

@@ -49,14 +49,27 @@ impl SolverHost {
             "--prefix",
             &host_prefix,
         ];
-        let child = wrapped(wrapper, &args)
+        let mut child = wrapped(wrapper, &args)
             .stdin(Stdio::null())
             .stdout(file.try_clone().unwrap())
             .stderr(file)
             .spawn()
             .expect("lsmdp serve starts");
-        let solver = watcher.pid_of(Role::Solver, 0, Duration::from_secs(60));
-        let bridge = watcher.pid_of(Role::Bridge, 0, Duration::from_secs(60));
+        // Serving once its solver and bridge have said hello; a host that
+        // ends first fails the test at once.
+        let started = Instant::now();
+        let (mut solver, mut bridge) = (None, None);
+        while solver.is_none() || bridge.is_none() {
+            solver = solver.or_else(|| watcher.next_hello(Role::Solver, 0));
+            bridge = bridge.or_else(|| watcher.next_hello(Role::Bridge, 0));
+            if let Ok(Some(status)) = child.try_wait() {
+                let said = std::fs::read_to_string(&output).unwrap_or_default();
+                panic!("the solver host {name} {status} before it served: {said}");
+            }
+            assert!(started.elapsed() < LONG, "the solver host {name} did not start");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let (solver, bridge) = (solver.unwrap(), bridge.unwrap());
         SolverHost {
             child,
             endpoint: endpoint.to_string(),
@@ -76,9 +89,29 @@ impl SolverHost {
 
     /// Ctrl-C, and its output.
     fn stop(mut self) -> String {
-        kill(self.child.id(), "-INT");
-        let _ = self.child.wait();
+        self.interrupt();
         std::fs::read_to_string(&self.output).unwrap_or_default()
+    }
+
+    /// Ctrl-C, as a user ends a host; SIGKILL if it has not ended in 10 s.
+    fn interrupt(&mut self) {
+        if !matches!(self.child.try_wait(), Ok(None)) {
+            return;
+        }
+        kill(self.child.id(), "-INT");
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline && matches!(self.child.try_wait(), Ok(None)) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for SolverHost {
+    /// A test that fails leaves no host behind (a host outlives its shell).
+    fn drop(&mut self) {
+        self.interrupt();
     }
 }
 
@@ -234,7 +267,7 @@ fn a_bridge_of_another_schema_version_is_refused_in_one_line() {
     let dir = scratch("schema");
     let host = SolverHost::start(&dir, "current", TINY);
     let old = bus_schemas::SCHEMA_VERSION - 1;
-    let o = Command::new(binary("lsmdp-bridge"))
+    let child = Command::new(binary("lsmdp-bridge"))
         .args([
             "run",
             "--prefix",
@@ -245,8 +278,18 @@ fn a_bridge_of_another_schema_version_is_refused_in_one_line() {
             "3",
         ])
         .env("LSMDP_TEST_SCHEMA_VERSION", old.to_string())
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap();
+    // A bridge that took the host would run on: a failure, not a wait.
+    let mut o = child;
+    let started = Instant::now();
+    while matches!(o.try_wait(), Ok(None)) && started.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = o.kill();
+    let o = o.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
         o.status.code(),
@@ -300,6 +343,24 @@ fn two_runs_on_one_zenoh_network_do_not_meet() {
     let a = comparable(&std::fs::read_to_string(runs[0].0.join("record.jsonl")).unwrap());
     let b = comparable(&std::fs::read_to_string(runs[1].0.join("record.jsonl")).unwrap());
     assert_ne!(a, b, "the two scenarios must differ for the test to tell them apart");
+    host.stop();
+}
+
+#[test]
+fn a_solver_host_serves_run_after_run() {
+    // More robots than a host keeps clients for (28), one short run after
+    // another: each run's clients go when its bridge does.
+    let dir = scratch("run_after_run");
+    let host = SolverHost::start(&dir, "busy", TINY);
+    for i in 0..15 {
+        run_with(
+            &dir,
+            &format!("short{i}"),
+            &[&host.endpoint],
+            &["--layout", TINY, "--ticks", "1"],
+            &[],
+        );
+    }
     host.stop();
 }
 
