@@ -71,6 +71,11 @@ pub fn host_stats(zid: &str) -> String {
 /// Every host's counters.
 pub const ALL_HOST_STATS: &str = "lsmdp/solver/*/stats";
 
+/// The Zenoh id of the host whose counters came on `key` (from [`ALL_HOST_STATS`]).
+pub fn host_of_stats(key: &str) -> Option<&str> {
+    key.strip_prefix("lsmdp/solver/")?.strip_suffix("/stats")
+}
+
 /// A run's bridge's liveliness token, with its schema version: solver hosts
 /// see it and refuse one of another version.
 pub fn run_bridge_token(run: &str, zid: &str, schema: u32) -> String {
@@ -123,5 +128,6 @@ mod tests {
             Some(("run_1".into(), "9a".into(), 3))
         );
         assert_eq!(HostToken::parse("lsmdp/host/1f2e/x/00/n"), None);
+        assert_eq!(host_of_stats(&host_stats("1f2e")), Some("1f2e"));
     }
 }

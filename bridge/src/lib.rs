@@ -75,6 +75,25 @@ pub(crate) fn receive_failed(e: iceoryx2::port::ReceiveError) -> Failure {
     Failure::Error(format!("cannot read the bus: {e:?}"))
 }
 
+/// Watches the liveliness tokens matching `key`, those alive now included:
+/// `seen(key, alive)` for each that appears or goes (a peer's session
+/// closing takes its tokens with it). `what` names the watch in errors.
+pub(crate) fn watch_tokens(
+    session: &zenoh::Session,
+    key: &'static str,
+    what: &'static str,
+    seen: impl Fn(String, bool) + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, Failure> {
+    use zenoh::Wait;
+    session
+        .liveliness()
+        .declare_subscriber(key)
+        .history(true)
+        .callback(move |s| seen(s.key_expr().to_string(), s.kind() == zenoh::sample::SampleKind::Put))
+        .wait()
+        .map_err(zenoh_failed(what))
+}
+
 /// A Zenoh declaration that failed: what it was for, and why.
 pub(crate) fn zenoh_failed(what: &'static str) -> impl Fn(zenoh::Error) -> Failure {
     move |e| Failure::Error(format!("Zenoh: cannot {what}: {e}"))

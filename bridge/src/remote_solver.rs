@@ -20,7 +20,6 @@ use bus_schemas::{
 };
 use zenoh::Wait;
 use zenoh::query::{ConsolidationMode, Reply};
-use zenoh::sample::SampleKind;
 
 use crate::inbox::{Postbox, inbox};
 use crate::keys::{self, HostToken};
@@ -100,13 +99,12 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
         .wait()
         .map_err(crate::zenoh_failed("announce this run"))?;
     let post = postbox.clone();
-    let _hosts = session
-        .liveliness()
-        .declare_subscriber(keys::ALL_HOSTS)
-        .history(true)
-        .callback(move |s| post.post(Event::Host(s.key_expr().to_string(), s.kind() == SampleKind::Put)))
-        .wait()
-        .map_err(crate::zenoh_failed("watch for solver hosts"))?;
+    let _hosts = crate::watch_tokens(
+        &session,
+        keys::ALL_HOSTS,
+        "watch for solver hosts",
+        move |key, alive| post.post(Event::Host(key, alive)),
+    )?;
     let post = postbox.clone();
     let _stats = session
         .declare_subscriber(keys::ALL_HOST_STATS)
@@ -217,7 +215,7 @@ impl Run<'_> {
                 }
             }
             Event::Stats(key, bytes) => {
-                let zid = key.split('/').nth(2).unwrap_or_default();
+                let zid = keys::host_of_stats(&key).unwrap_or_default();
                 let stats = frame::decode::<SolverStatsMsg>(&bytes, 1)
                     .ok()
                     .and_then(|s| s.first().copied());

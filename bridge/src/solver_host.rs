@@ -11,7 +11,6 @@ use std::time::{Duration, Instant};
 use bus_schemas::{Bus, FALLBACK_POLL, MAX_BATCH, PendingSolve, Role, SolveClient, SolveRequestMsg};
 use zenoh::Wait;
 use zenoh::query::Query;
-use zenoh::sample::SampleKind;
 
 use crate::inbox::inbox;
 use crate::{Common, Failure, keys, session};
@@ -79,13 +78,9 @@ pub fn serve(options: &HostOptions) -> Result<(), Failure> {
         .wait()
         .map_err(crate::zenoh_failed("answer batches"))?;
     let post = postbox;
-    let _bridges = session
-        .liveliness()
-        .declare_subscriber(keys::ALL_RUN_BRIDGES)
-        .history(true)
-        .callback(move |s| post.post(Event::RunBridge(s.key_expr().to_string(), s.kind() == SampleKind::Put)))
-        .wait()
-        .map_err(crate::zenoh_failed("watch for runs"))?;
+    let _bridges = crate::watch_tokens(&session, keys::ALL_RUN_BRIDGES, "watch for runs", move |key, alive| {
+        post.post(Event::RunBridge(key, alive))
+    })?;
     let stats_out = session
         .declare_publisher(keys::host_stats(&zid))
         .wait()

@@ -6,8 +6,8 @@
 //! default episode: its batches per tick times the round trip, over the
 //! tick's time.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use agents::SocialRobot;
@@ -15,14 +15,14 @@ use agents::args::PlannerArgs;
 use agents::bus_solver::BusSolver;
 use agents::play::play_tick;
 use agents::social::SolveService;
-use anyhow::{Context, bail};
+use anyhow::Context;
 use bus_schemas::{Bus, Hello, MAX_BATCH, Role, Sub};
 use solver::{Opponent, SolveError, SolveRequest, SolveResult};
 use world::{Episode, Layout};
 
 use crate::cli::{LayoutArg, emit, local_solver};
 use crate::measure::cpu_model;
-use crate::supervisor::{STOP_GRACE, Starting, await_hello, fresh_prefix, reap};
+use crate::supervisor::{STOP_GRACE, Starting, await_hello, child_command, fresh_prefix, reap};
 
 /// `lsmdp bench bus` flags.
 #[derive(clap::Args)]
@@ -290,29 +290,14 @@ impl Processes {
         Ok(p)
     }
 
-    fn start(
-        &mut self,
-        exe: &PathBuf,
-        args: &[String],
-        hello: &Sub<Hello>,
-        name: &str,
-        role: Role,
-    ) -> anyhow::Result<()> {
-        if !exe.exists() {
-            bail!(
-                "{} is missing (build the workspace: cargo build --release --workspace)",
-                exe.display()
-            );
-        }
+    fn start(&mut self, exe: &Path, args: &[String], hello: &Sub<Hello>, name: &str, role: Role) -> anyhow::Result<()> {
         let name_of = |n: usize| format!("lsmdp-bench-bus-{}-{n}.log", std::process::id());
         let log = std::env::temp_dir().join(name_of(self.children.len() + self.prefixes.len()));
         let output = std::fs::File::create(&log).with_context(|| format!("{}: cannot create", log.display()))?;
-        let mut child = Command::new(exe)
-            .args(args)
+        let mut child = child_command(exe, args, None)?
             .stdin(Stdio::null())
             .stdout(output.try_clone()?)
             .stderr(output)
-            .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
             .spawn()
             .with_context(|| format!("cannot start {}", exe.display()))?;
         let starting = Starting {

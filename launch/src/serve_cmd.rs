@@ -4,15 +4,15 @@
 //! Ctrl-C.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::{Child, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use bus_schemas::{Bus, Command as BusCommand, Role};
 use solver::BackendChoice;
 
 use crate::cli::{Failed, emit};
-use crate::supervisor::{STOP_GRACE, Starting, await_hello, describe, fresh_prefix, reap};
+use crate::supervisor::{STOP_GRACE, Starting, await_hello, child_command, describe, fresh_prefix, reap};
 
 /// `lsmdp serve` services.
 #[derive(clap::Subcommand)]
@@ -150,17 +150,8 @@ fn watch(bus: &Bus, children: &mut [(&str, Child)]) -> anyhow::Result<()> {
 
 /// Starts one of the host's processes, its output on this terminal.
 fn spawn(exe: &Path, args: &[String], token: u64) -> anyhow::Result<Child> {
-    if !exe.exists() {
-        bail!(
-            "{} is missing (build the workspace: cargo build --release --workspace)",
-            exe.display()
-        );
-    }
-    Command::new(exe)
-        .args(args)
+    child_command(exe, args, Some(token))?
         .stdin(Stdio::null())
-        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
-        .env(bus_schemas::RUN_TOKEN, token.to_string())
         .spawn()
         .with_context(|| format!("cannot start {}", exe.display()))
 }

@@ -449,27 +449,37 @@ fn last_log_line(log: &Path) -> String {
     text.lines().last().unwrap_or("").to_string()
 }
 
-fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Result<()> {
-    let exe = bin_dir.join(binary(&m.spec));
+/// The command line of a process a launcher starts: `exe` (which must be
+/// built) with `args`, told the launcher's pid, so that it ends with it, and
+/// the run's `token`, when there is one, so that it obeys only this launcher.
+pub(crate) fn child_command(exe: &Path, args: &[String], token: Option<u64>) -> anyhow::Result<Command> {
     if !exe.exists() {
         bail!(
             "{} is missing (build the workspace: cargo build --release --workspace)",
             exe.display()
         );
     }
+    let mut command = Command::new(exe);
+    command
+        .args(args)
+        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string());
+    if let Some(token) = token {
+        command.env(bus_schemas::RUN_TOKEN, token.to_string());
+    }
+    Ok(command)
+}
+
+fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Result<()> {
+    let exe = bin_dir.join(binary(&m.spec));
+    let mut command = child_command(&exe, &m.args, Some(token))?;
     let log_file = log_path(out, &m.spec);
     let log = File::options()
         .create(true)
         .append(true)
         .open(&log_file)
         .with_context(|| format!("{}: cannot open the log", log_file.display()))?;
-    let mut command = Command::new(&exe);
     // Every process ends with this launcher; a human's Ctrl-C comes back to it.
-    command
-        .args(&m.args)
-        .stderr(log.try_clone()?)
-        .env(bus_schemas::LAUNCHER_PID, std::process::id().to_string())
-        .env(bus_schemas::RUN_TOKEN, token.to_string());
+    command.stderr(log.try_clone()?);
     if m.spec.kind == Kind::Human {
         // The human's screen is this terminal.
         command.stdin(Stdio::inherit()).stdout(Stdio::inherit());

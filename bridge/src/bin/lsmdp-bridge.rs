@@ -20,43 +20,58 @@ struct Args {
     mode: Mode,
 }
 
+/// What both modes are told: the bus on this host, its layout, Zenoh's configuration.
+#[derive(clap::Args)]
+struct CommonArgs {
+    /// This host's bus: the run's, or this solver host's own.
+    #[arg(long, value_parser = bus_schemas::parse_prefix)]
+    prefix: String,
+    /// The layout file its solver solves [default: the built-in small world].
+    #[arg(long, value_name = "FILE")]
+    layout: Option<PathBuf>,
+    /// A Zenoh configuration file (JSON5), for TLS and the like.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+}
+
+impl CommonArgs {
+    /// The options, the layout read for its fingerprint.
+    fn common(self) -> Result<Common, Failure> {
+        let layout = match &self.layout {
+            Some(path) => Layout::load(path).map_err(|e| Failure::Error(e.to_string()))?,
+            None => Layout::default_small(),
+        };
+        Ok(Common {
+            prefix: self.prefix,
+            fingerprint: layout.fingerprint(),
+            zenoh_config: self.zenoh_config,
+        })
+    }
+}
+
 #[derive(Subcommand)]
 enum Mode {
     /// Serve batches from runs on other hosts with the solver on this host's bus.
     Host {
-        /// The bus of this host's solver.
-        #[arg(long, value_parser = bus_schemas::parse_prefix)]
-        prefix: String,
+        #[command(flatten)]
+        common: CommonArgs,
         /// The Zenoh endpoints to listen on (comma-separated).
         #[arg(long, value_delimiter = ',', default_value = "tcp/127.0.0.1:7447", value_parser = session::parse_endpoint)]
         listen: Vec<String>,
         /// How runs' logs name this host [default: the machine's name].
         #[arg(long)]
         name: Option<String>,
-        /// The solver's layout file [default: the built-in small world].
-        #[arg(long, value_name = "FILE")]
-        layout: Option<PathBuf>,
-        /// A Zenoh configuration file (JSON5), for TLS and the like.
-        #[arg(long, value_name = "FILE")]
-        zenoh_config: Option<PathBuf>,
     },
     /// Be the solver of the run on this bus, sending its batches to solver hosts.
     Run {
-        /// The run's bus.
-        #[arg(long, value_parser = bus_schemas::parse_prefix)]
-        prefix: String,
+        #[command(flatten)]
+        common: CommonArgs,
         /// The solver hosts' Zenoh endpoints (comma-separated).
         #[arg(long, value_delimiter = ',', required = true, value_parser = session::parse_endpoint)]
         solver: Vec<String>,
-        /// The run's layout file [default: the built-in small world].
-        #[arg(long, value_name = "FILE")]
-        layout: Option<PathBuf>,
         /// How long the run may be without a usable solver host before it stops, in seconds.
         #[arg(long, value_name = "S", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=86_400))]
         host_timeout_s: u64,
-        /// A Zenoh configuration file (JSON5), for TLS and the like.
-        #[arg(long, value_name = "FILE")]
-        zenoh_config: Option<PathBuf>,
     },
 }
 
@@ -79,41 +94,18 @@ fn main() -> ExitCode {
 }
 
 fn serve(mode: Mode) -> Result<(), Failure> {
-    let fingerprint = |layout: &Option<PathBuf>| -> Result<u64, Failure> {
-        let layout = match layout {
-            Some(path) => Layout::load(path).map_err(|e| Failure::Error(e.to_string()))?,
-            None => Layout::default_small(),
-        };
-        Ok(layout.fingerprint())
-    };
     match mode {
-        Mode::Host {
-            prefix,
-            listen,
-            name,
-            layout,
-            zenoh_config,
-        } => solver_host::serve(&HostOptions {
-            common: Common {
-                prefix,
-                fingerprint: fingerprint(&layout)?,
-                zenoh_config,
-            },
+        Mode::Host { common, listen, name } => solver_host::serve(&HostOptions {
+            common: common.common()?,
             name: name.unwrap_or_else(machine_name),
             listen,
         }),
         Mode::Run {
-            prefix,
+            common,
             solver,
-            layout,
             host_timeout_s,
-            zenoh_config,
         } => remote_solver::bridge(&RunOptions {
-            common: Common {
-                prefix,
-                fingerprint: fingerprint(&layout)?,
-                zenoh_config,
-            },
+            common: common.common()?,
             connect: solver,
             host_timeout: Duration::from_secs(host_timeout_s),
         }),
