@@ -1,7 +1,8 @@
 //! The Zenoh key expressions of lsmdp, in one place. A solver host's keys
-//! are under `lsmdp/solver/<its zenoh id>`, and a run's under
-//! `lsmdp/run/<its prefix>`: two runs on one Zenoh network never meet, and
-//! a query reaches the one host it names.
+//! are under `lsmdp/solver/<its zenoh id>`, a robot host's token under
+//! `lsmdp/robothost/<its zenoh id>`, and a run's keys (its relayed topics,
+//! offers, claims) under `lsmdp/run/<its prefix>`: two runs on one Zenoh
+//! network never meet, and a query reaches the one host it names.
 
 /// A solver host's liveliness token: its schema version, the fingerprint of
 /// the layout it serves ([`world::Layout::fingerprint`]), and its name.
@@ -87,9 +88,98 @@ pub const ALL_RUN_BRIDGES: &str = "lsmdp/run/*/bridge/*/*";
 
 /// The run, Zenoh id and schema of a key from [`ALL_RUN_BRIDGES`].
 pub fn parse_run_bridge(key: &str) -> Option<(String, String, u32)> {
-    let [lsmdp, run_word, run, bridge, zid, schema] = key.split('/').collect::<Vec<_>>().try_into().ok()?;
-    (lsmdp == "lsmdp" && run_word == "run" && bridge == "bridge").then_some(())?;
-    Some((run.to_string(), zid.to_string(), schema.parse().ok()?))
+    let (run, [zid, schema]) = run_key(key, "bridge")?;
+    Some((run, zid.to_string(), schema.parse().ok()?))
+}
+
+/// The run and the `N` chunks after `word` of a key `lsmdp/run/<run>/<word>/…`.
+fn run_key<'k, const N: usize>(key: &'k str, word: &str) -> Option<(String, [&'k str; N])> {
+    let rest = key.strip_prefix("lsmdp/run/")?;
+    let (run, rest) = rest.split_once('/')?;
+    let chunks = rest.strip_prefix(word)?.strip_prefix('/')?;
+    Some((run.to_string(), chunks.split('/').collect::<Vec<_>>().try_into().ok()?))
+}
+
+/// Where relays carry the run's bus service `service` (`lsmdp/world/state`, …).
+pub fn run_topic(run: &str, service: &str) -> String {
+    format!("lsmdp/run/{run}/bus/{service}")
+}
+
+/// Every bus service a run's relays carry.
+pub fn run_topics(run: &str) -> String {
+    format!("lsmdp/run/{run}/bus/**")
+}
+
+/// The bus service of a key from [`run_topics`].
+pub fn topic_service<'k>(run: &str, key: &'k str) -> Option<&'k str> {
+    key.strip_prefix("lsmdp/run/")?.strip_prefix(run)?.strip_prefix("/bus/")
+}
+
+/// The liveliness token of a run's relay on the launcher's host, one for
+/// each robot host it reaches (a session each): robot hosts serving the run
+/// end when none is left.
+pub fn launcher_relay_token(run: &str, zid: &str) -> String {
+    format!("lsmdp/run/{run}/relay/{zid}")
+}
+
+/// The tokens of a run's relays on the launcher's host.
+pub fn launcher_relays(run: &str) -> String {
+    format!("lsmdp/run/{run}/relay/*")
+}
+
+/// A run's offer of robots to the robot host its session `zid` reaches,
+/// with its schema version: held until a robot host serves them.
+pub fn offer_token(run: &str, zid: &str, schema: u32) -> String {
+    format!("lsmdp/run/{run}/offer/{zid}/{schema}")
+}
+
+/// Every run's offers.
+pub const ALL_OFFERS: &str = "lsmdp/run/*/offer/*/*";
+
+/// The run, Zenoh id and schema of a key from [`ALL_OFFERS`].
+pub fn parse_offer(key: &str) -> Option<(String, String, u32)> {
+    let (run, [zid, schema]) = run_key(key, "offer")?;
+    Some((run, zid.to_string(), schema.parse().ok()?))
+}
+
+/// Where a robot host claims the offer of session `zid` of `run`.
+pub fn claim(run: &str, zid: &str) -> String {
+    format!("lsmdp/run/{run}/claim/{zid}")
+}
+
+/// A robot host's liveliness token: its schema version and name.
+pub fn robot_host_token(zid: &str, schema: u32, name: &str) -> String {
+    format!("lsmdp/robothost/{zid}/{schema}/{}", key_chunk(name))
+}
+
+/// Every robot host's token.
+pub const ALL_ROBOT_HOSTS: &str = "lsmdp/robothost/*/*/*";
+
+/// The Zenoh id, schema and name of a key from [`ALL_ROBOT_HOSTS`].
+pub fn parse_robot_host(key: &str) -> Option<(String, u32, String)> {
+    let [zid, schema, name] = key
+        .strip_prefix("lsmdp/robothost/")?
+        .split('/')
+        .collect::<Vec<_>>()
+        .try_into()
+        .ok()?;
+    Some((zid.to_string(), schema.parse().ok()?, name.to_string()))
+}
+
+/// The token of a robot host `zid` while it serves `run`'s robots.
+pub fn serving_token(run: &str, zid: &str) -> String {
+    format!("lsmdp/run/{run}/robots/{zid}")
+}
+
+/// The tokens of the robot hosts serving `run`.
+pub fn serving(run: &str) -> String {
+    format!("lsmdp/run/{run}/robots/*")
+}
+
+/// The robot host of a key from [`serving`].
+pub fn parse_serving(key: &str) -> Option<String> {
+    let (_, [zid]) = run_key(key, "robots")?;
+    Some(zid.to_string())
 }
 
 /// `name` as one chunk of a key: no `/`, no wildcards, never empty.
@@ -129,5 +219,20 @@ mod tests {
         );
         assert_eq!(HostToken::parse("lsmdp/host/1f2e/x/00/n"), None);
         assert_eq!(host_of_stats(&host_stats("1f2e")), Some("1f2e"));
+        assert_eq!(
+            topic_service("run_1", &run_topic("run_1", "lsmdp/world/state")),
+            Some("lsmdp/world/state")
+        );
+        assert_eq!(topic_service("run_1", &run_topic("run_12", "lsmdp/world/state")), None);
+        assert_eq!(
+            parse_offer(&offer_token("run_1", "9a", 4)),
+            Some(("run_1".into(), "9a".into(), 4))
+        );
+        assert_eq!(parse_offer(&run_bridge_token("run_1", "9a", 4)), None);
+        assert_eq!(
+            parse_robot_host(&robot_host_token("9a", 4, "lab pc")),
+            Some(("9a".into(), 4, "lab_pc".into()))
+        );
+        assert_eq!(parse_serving(&serving_token("run_1", "9a")), Some("9a".into()));
     }
 }

@@ -4,12 +4,14 @@
 //! run on the network (`solver_host`); a run whose solvers are remote
 //! (`lsmdp run --solver`) has a bridge in the solver's place, which sends
 //! each robot's batches to one host and moves them when a host goes
-//! (`remote_solver`). Messages cross as the same fixed-layout bytes they have
+//! (`remote_solver`). A run whose robots are on robot hosts (`lsmdp serve
+//! robot`) has a relay of its topics on each side (`relay`). Messages cross as the same fixed-layout bytes they have
 //! in shared memory, in frames that carry the schema version
 //! (`bus_schemas::frame`), under keys that keep runs apart (`keys`).
 
 pub mod inbox;
 pub mod keys;
+pub mod relay;
 pub mod remote_solver;
 pub mod session;
 pub mod solver_host;
@@ -80,14 +82,14 @@ pub(crate) fn receive_failed(e: iceoryx2::port::ReceiveError) -> Failure {
 /// closing takes its tokens with it). `what` names the watch in errors.
 pub(crate) fn watch_tokens(
     session: &zenoh::Session,
-    key: &'static str,
+    key: impl Into<String>,
     what: &'static str,
     seen: impl Fn(String, bool) + Send + Sync + 'static,
 ) -> Result<zenoh::pubsub::Subscriber<()>, Failure> {
     use zenoh::Wait;
     session
         .liveliness()
-        .declare_subscriber(key)
+        .declare_subscriber(key.into())
         .history(true)
         .callback(move |s| seen(s.key_expr().to_string(), s.kind() == zenoh::sample::SampleKind::Put))
         .wait()

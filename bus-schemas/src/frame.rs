@@ -3,7 +3,9 @@
 //! naming the schema version and the message type. Every frame is checked
 //! on arrival: a frame of another schema is refused by both versions.
 
-use crate::{HostReport, SolveRequestMsg, SolveResultMsg, SolverStatsMsg};
+use crate::{
+    ActionMsg, Command, Hello, HostReport, SolveRequestMsg, SolveResultMsg, SolverStatsMsg, Telemetry, WorldState,
+};
 
 /// Marks a frame as ours: "LSMZ".
 const MAGIC: u32 = 0x4c53_4d5a;
@@ -34,6 +36,11 @@ payload! {
     SolveResultMsg = 2, "solve answers";
     SolverStatsMsg = 3, "solver counters";
     HostReport = 4, "host reports";
+    WorldState = 5, "world states";
+    ActionMsg = 6, "actions";
+    Telemetry = 7, "telemetry";
+    Hello = 8, "hellos";
+    Command = 9, "commands";
 }
 
 /// Why a frame was not taken.

@@ -95,7 +95,7 @@ pub fn services(prefix: &str) -> Result<Vec<ServiceSummary>, BusError> {
 
 /// The node names of a run's own processes (tools that attach, such as a
 /// viewer or `topic echo`, join under other names).
-pub const RUN_PROCESSES: [&str; 6] = ["launcher", "world", "solver", "bridge", "agent-0", "agent-1"];
+pub const RUN_PROCESSES: [&str; 7] = ["launcher", "world", "solver", "bridge", "relay", "agent-0", "agent-1"];
 
 /// A live process of a run.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -36,8 +36,10 @@ pub enum Role {
     Solver = 2,
     /// A robot.
     Agent = 3,
-    /// A solver host's bridge (`lsmdp serve solver`), which carries batches
-    /// between the Zenoh network and the solver on its host.
+    /// A bridge that is not in the solver's place: a solver host's
+    /// (`lsmdp serve solver`), which carries batches between the Zenoh
+    /// network and the solver on its host, or a relay of a run's topics
+    /// between the launcher's host and a robot host (`lsmdp serve robot`).
     Bridge = 4,
 }
 
@@ -353,6 +355,13 @@ impl HostReport {
     pub const LOST: u32 = 2;
     /// A solver host was refused (another schema or layout).
     pub const REFUSED: u32 = 3;
+    /// A robot host took this run's robots there (`clients` of them).
+    pub const ROBOTS_JOINED: u32 = 4;
+    /// A robot host is gone; its `clients` robots stay for the rest of the
+    /// episode (the relay has told the world they are gone).
+    pub const ROBOTS_LOST: u32 = 5;
+    /// A robot host was refused (another schema).
+    pub const ROBOTS_REFUSED: u32 = 6;
 
     /// The report of `event` about the host `name` (cut to 96 bytes at a character boundary).
     pub fn new(event: u32, name: &str, clients: u32) -> HostReport {

@@ -1,12 +1,15 @@
 //! What a bridge takes from the Zenoh network: `bus_schemas::frame::decode`
-//! of raw bytes as each kind of frame. A frame taken holds at most the
+//! of raw bytes as each kind of frame (solver traffic and the relayed run topics). A frame taken holds at most the
 //! count asked for, and encodes back to exactly the bytes it came from; a
 //! frame of another schema is told apart from a malformed one.
 
 #![no_main]
 
 use bus_schemas::frame::{FrameError, Payload, decode, encode};
-use bus_schemas::{HostReport, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, SolverStatsMsg};
+use bus_schemas::{
+    ActionMsg, Command, Hello, HostReport, SCHEMA_VERSION, SolveRequestMsg, SolveResultMsg, SolverStatsMsg, Telemetry,
+    WorldState,
+};
 use libfuzzer_sys::fuzz_target;
 
 fn check<T: Payload + PartialEq + std::fmt::Debug>(data: &[u8], max: usize) {
@@ -34,4 +37,9 @@ fuzz_target!(|data: &[u8]| {
     check::<SolveResultMsg>(data, max);
     check::<SolverStatsMsg>(data, 1);
     check::<HostReport>(data, max);
+    check::<WorldState>(data, 1);
+    check::<ActionMsg>(data, 1);
+    check::<Telemetry>(data, 1);
+    check::<Hello>(data, 1);
+    check::<Command>(data, 1);
 });

@@ -38,10 +38,10 @@ enum Command {
     #[command(subcommand)]
     Bench(bench_cmd::BenchCommand),
     /// The main job: solver, world and two robots as four processes over iceoryx2.
-    Run(run_cmd::RunArgs),
+    Run(Box<run_cmd::RunArgs>),
     /// Run the processes a launch file names (see launch/examples/).
     Launch(run_cmd::LaunchArgs),
-    /// Serve runs on other hosts: `lsmdp serve solver` is a solver host, over Zenoh.
+    /// Serve runs on other hosts, over Zenoh: `lsmdp serve solver` is a solver host, `lsmdp serve robot` a robot host.
     #[command(subcommand)]
     Serve(serve_cmd::ServeCommand),
     /// Load-test the shared solver with client processes that plan like robots.
@@ -111,7 +111,7 @@ pub fn main() -> ExitCode {
         Command::Play(args) => play_cmd::run(args).map(|()| ExitCode::SUCCESS),
         Command::Solve(args) => solve_cmd::run(args).map(|()| ExitCode::SUCCESS),
         Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
-        Command::Run(args) => run_cmd::run(args),
+        Command::Run(args) => run_cmd::run(*args),
         Command::Launch(args) => run_cmd::launch(args),
         Command::Serve(cmd) => serve_cmd::run(cmd),
         Command::Loadtest(args) => loadtest_cmd::run(args),

@@ -71,12 +71,32 @@ pub struct ProcessSpec {
     /// solver, the Zenoh endpoint of a solver host (`lsmdp serve solver
     /// --listen ENDPOINT`, such as `tcp/10.0.0.2:7447`): the launcher starts
     /// a bridge to every such host in the solvers' place, and cannot restart
-    /// them. Worlds and robots run beside the launcher.
+    /// them. For a social or scripted robot, the endpoint of a robot host
+    /// (`lsmdp serve robot --listen ENDPOINT`): the launcher's relay offers
+    /// it the robot, the robot host starts it (and restarts it as `restart`
+    /// says), and the launcher reports a robot host that is gone. The world
+    /// runs beside the launcher.
     #[serde(default)]
     pub host: Option<String>,
 }
 
 impl ProcessSpec {
+    /// A process of `kind` with the defaults a launch file gives: no plan,
+    /// no deadline of its own, no extra arguments, beside the launcher.
+    pub fn new(name: &str, kind: Kind, robot: Option<u8>, restart: Restart) -> ProcessSpec {
+        ProcessSpec {
+            name: name.into(),
+            kind,
+            robot,
+            restart,
+            max_restarts: default_max_restarts(),
+            plan: None,
+            deadline_ms: None,
+            args: Vec::new(),
+            host: None,
+        }
+    }
+
     /// The robot this process plays, if it is a robot.
     pub fn robot_played(&self) -> Option<usize> {
         self.robot.filter(|_| self.kind.agent().is_some()).map(usize::from)
@@ -101,13 +121,17 @@ pub enum Kind {
     Scripted,
     /// `lsmdp-agent --kind human`, at this terminal.
     Human,
+    /// `lsmdp-bridge relay`: the launcher's relay of the run to its robot
+    /// hosts, which it adds itself (never written in a launch file).
+    #[serde(skip)]
+    Relay,
 }
 
 impl Kind {
     /// The robot kind, for the three kinds of robot.
     pub fn agent(self) -> Option<AgentKind> {
         match self {
-            Kind::Solver | Kind::World => None,
+            Kind::Solver | Kind::World | Kind::Relay => None,
             Kind::Social => Some(AgentKind::Social),
             Kind::Scripted => Some(AgentKind::Scripted),
             Kind::Human => Some(AgentKind::Human),
@@ -156,17 +180,7 @@ impl LaunchFile {
         deadline_ms: u64,
         robots: [RobotChoice; 2],
     ) -> LaunchFile {
-        let process = |name: &str, kind, robot, restart| ProcessSpec {
-            name: name.into(),
-            kind,
-            robot,
-            restart,
-            max_restarts: default_max_restarts(),
-            plan: None,
-            deadline_ms: None,
-            args: Vec::new(),
-            host: None,
-        };
+        let process = ProcessSpec::new;
         let [yellow, red] = robots.map(|choice| {
             let restart = match choice.kind {
                 AgentKind::Human => Restart::Never,
@@ -218,6 +232,31 @@ impl LaunchFile {
             self.processes.insert(at, remote);
         }
         self
+    }
+
+    /// The same run with robot `robot` on the robot host at `endpoint`.
+    pub fn with_robot_host(mut self, robot: u8, endpoint: &str) -> LaunchFile {
+        for p in self
+            .processes
+            .iter_mut()
+            .filter(|p| p.robot_played() == Some(usize::from(robot)))
+        {
+            p.host = Some(endpoint.to_string());
+        }
+        self
+    }
+
+    /// The robots on other hosts, by robot host endpoint (in the file's order).
+    pub fn robot_hosts(&self) -> Vec<(String, Vec<&ProcessSpec>)> {
+        let mut hosts: Vec<(String, Vec<&ProcessSpec>)> = Vec::new();
+        for p in self.processes.iter().filter(|p| p.robot_played().is_some()) {
+            let Some(endpoint) = &p.host else { continue };
+            match hosts.iter_mut().find(|(e, _)| e == endpoint) {
+                Some((_, robots)) => robots.push(p),
+                None => hosts.push((endpoint.clone(), vec![p])),
+            }
+        }
+        hosts
     }
 
     /// The solver hosts' endpoints, when the run's solvers are remote.
@@ -313,9 +352,18 @@ impl LaunchFile {
                 (Some(endpoint), Kind::Solver) => {
                     parse_endpoint(endpoint).map_err(|e| format!("process {}: host {e}", p.name))?;
                 }
-                (Some(_), _) => {
+                (Some(endpoint), Kind::Social | Kind::Scripted) => {
+                    parse_endpoint(endpoint).map_err(|e| format!("process {}: host {e}", p.name))?;
+                }
+                (Some(_), Kind::Human) => {
                     return Err(format!(
-                        "process {}: only solvers run on other hosts; a world or robot runs beside its launcher",
+                        "process {}: a human robot plays at the launcher's terminal, not on another host",
+                        p.name
+                    ));
+                }
+                (Some(_), Kind::World | Kind::Relay) => {
+                    return Err(format!(
+                        "process {}: the world runs beside its launcher, which writes its record",
                         p.name
                     ));
                 }

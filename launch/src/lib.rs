@@ -20,6 +20,7 @@ mod record_cmd;
 pub mod render;
 #[cfg(feature = "view")]
 mod render_cmd;
+mod robot_host;
 mod run_cmd;
 mod scaling_cmd;
 mod scenarios_cmd;

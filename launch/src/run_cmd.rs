@@ -37,6 +37,9 @@ pub(crate) struct RunArgs {
     /// A Zenoh configuration file (JSON5) for the bridge to the solver hosts: TLS, see the README.
     #[arg(long, value_name = "FILE", requires = "solver")]
     zenoh_config: Option<PathBuf>,
+    /// A robot on a robot host instead of here: ROBOT=ENDPOINT, such as 1=tcp/10.0.0.3:7448 (`lsmdp serve robot` there); repeat for both.
+    #[arg(long, value_name = "ROBOT=ENDPOINT", value_parser = parse_robot_host)]
+    robot_host: Vec<(u8, String)>,
     /// What plays yellow.
     #[arg(long, value_enum, default_value_t = AgentKind::Social)]
     yellow: AgentKind,
@@ -95,12 +98,28 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         [(args.yellow, args.yellow_plan), (args.red, args.red_plan)].map(|(kind, plan)| RobotChoice { kind, plan });
     let mut file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots)
         .with_remote_solvers(&args.solver);
+    for (robot, endpoint) in &args.robot_host {
+        file = file.with_robot_host(*robot, endpoint);
+    }
     if let Some(config) = &args.zenoh_config {
         for p in file.processes.iter_mut().filter(|p| p.host.is_some()) {
             p.args.extend(["--zenoh-config".into(), config.display().to_string()]);
         }
     }
     args.output.run(&file)
+}
+
+/// `ROBOT=ENDPOINT`: a robot, 0 or 1, and its robot host's Zenoh endpoint.
+fn parse_robot_host(text: &str) -> Result<(u8, String), String> {
+    let (robot, endpoint) = text
+        .split_once('=')
+        .ok_or_else(|| format!("`{text}`: write ROBOT=ENDPOINT, such as 1=tcp/10.0.0.3:7448"))?;
+    let robot = match robot {
+        "0" => 0,
+        "1" => 1,
+        other => return Err(format!("`{other}` is not a robot: 0 (yellow) or 1 (red)")),
+    };
+    Ok((robot, crate::launch_file::parse_endpoint(endpoint)?))
 }
 
 pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {

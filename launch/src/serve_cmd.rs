@@ -1,4 +1,5 @@
-//! `lsmdp serve solver`: a solver host. Starts `lsmdp-solver` on a bus of
+//! `lsmdp serve solver`: a solver host (`lsmdp serve robot`, a robot host,
+//! is `robot_host`'s). Starts `lsmdp-solver` on a bus of
 //! its own and `lsmdp-bridge host` beside it, which answers batches from
 //! runs on other hosts (`lsmdp run --solver ENDPOINT`) over Zenoh, until
 //! Ctrl-C.
@@ -19,6 +20,8 @@ use crate::supervisor::{STOP_GRACE, Starting, await_hello, child_command, descri
 pub(crate) enum ServeCommand {
     /// A solver host: a solver, and a bridge that serves runs on other hosts over Zenoh.
     Solver(SolverHostArgs),
+    /// A robot host: runs the robots that runs on other hosts place here (`host = ENDPOINT`, `run --robot-host`), one run after another.
+    Robot(crate::robot_host::RobotHostArgs),
 }
 
 /// `lsmdp serve solver` flags.
@@ -48,7 +51,10 @@ pub(crate) struct SolverHostArgs {
 }
 
 pub(crate) fn run(command: ServeCommand) -> anyhow::Result<ExitCode> {
-    let ServeCommand::Solver(args) = command;
+    let args = match command {
+        ServeCommand::Solver(args) => args,
+        ServeCommand::Robot(args) => return crate::robot_host::serve(&args),
+    };
     let layout = match &args.layout {
         Some(path) => {
             world::Layout::load(path)?;

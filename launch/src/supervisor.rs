@@ -26,11 +26,11 @@ const READY_TIMEOUT: Duration = Duration::from_secs(60);
 pub(crate) const STOP_GRACE: Duration = Duration::from_secs(5);
 
 /// One supervised process.
-struct Managed {
-    spec: ProcessSpec,
-    args: Vec<String>,
-    child: Option<Child>,
-    restarts: u32,
+pub(crate) struct Managed {
+    pub spec: ProcessSpec,
+    pub args: Vec<String>,
+    pub child: Option<Child>,
+    pub restarts: u32,
 }
 
 /// How a run ended.
@@ -120,16 +120,23 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     };
     let backend = solver::select::resolve(file.planner.backend);
     let parameters = file.planner.config(Some(&file.pruning)).record_parameters(backend);
+    let offers = crate::robot_host::write_offers(file, &prefix, out, &episode, commands.token, |spec| {
+        arguments(file, spec, &prefix, out, &episode, &parameters)
+    })?;
     let mut managed: Vec<Managed> = local_processes(file)
         .iter()
         .map(|spec| Managed {
-            args: arguments(file, spec, &prefix, out, &episode, &parameters),
+            args: match spec.kind {
+                Kind::Relay => crate::robot_host::relay_arguments(&prefix, &offers),
+                _ => arguments(file, spec, &prefix, out, &episode, &parameters),
+            },
             spec: spec.clone(),
             child: None,
             restarts: 0,
         })
         .collect();
-    // Solver, then world, then robots: each listens before the next speaks.
+    // Solver, then world, then robots, then the relay that offers the others
+    // to their hosts: each listens before the next speaks.
     managed.sort_by_key(|m| m.spec.kind as u8);
     let mut console = Console::for_run(file, out)?;
     console.say(&format!(
@@ -141,7 +148,18 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
         episode.ticks,
         out.display()
     ))?;
-    let result = supervise(&mut console, &bus, &ears, &commands, &mut managed, out, watch)
+    let remote: Vec<RemoteRobot> = file
+        .robot_hosts()
+        .into_iter()
+        .flat_map(|(endpoint, specs)| {
+            specs.into_iter().map(move |p| RemoteRobot {
+                name: p.name.clone(),
+                robot: p.robot.unwrap_or(0),
+                endpoint: endpoint.clone(),
+            })
+        })
+        .collect();
+    let result = supervise(&mut console, &bus, &ears, &commands, &mut managed, out, watch, &remote)
         .map_err(|e| anyhow::Error::new(crate::cli::Failed(format!("{e:#}"))));
     let _ = commands.send(BusCommand::STOP);
     stop_all(&mut managed);
@@ -153,10 +171,14 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
 }
 
 /// The processes this launcher starts: the file's, but solvers on other
-/// hosts are one bridge to all of them (`lsmdp-bridge run`), in their place.
+/// hosts are one bridge to all of them (`lsmdp-bridge run`), in their place,
+/// and robots on other hosts one relay to all of theirs.
 fn local_processes(file: &LaunchFile) -> Vec<ProcessSpec> {
     let hosts = file.solver_hosts();
     let mut specs: Vec<ProcessSpec> = file.processes.iter().filter(|p| p.host.is_none()).cloned().collect();
+    if !file.robot_hosts().is_empty() {
+        specs.push(ProcessSpec::new("relay", Kind::Relay, None, Restart::OnFailure));
+    }
     if let Some(solver) = file
         .processes
         .iter()
@@ -196,6 +218,14 @@ impl Console {
     }
 }
 
+/// A robot a robot host runs for this run.
+struct RemoteRobot {
+    name: String,
+    robot: u8,
+    endpoint: String,
+}
+
+#[allow(clippy::too_many_arguments)]
 fn supervise(
     console: &mut Console,
     bus: &Bus,
@@ -204,6 +234,7 @@ fn supervise(
     managed: &mut [Managed],
     out: &Path,
     watch: &mut dyn Watch,
+    remote: &[RemoteRobot],
 ) -> anyhow::Result<Ending> {
     let bin_dir = std::env::current_exe()?
         .parent()
@@ -214,6 +245,7 @@ fn supervise(
         spawn(m, bin_dir, out, commands.token)?;
         wait_ready(bus, ears, m, out)?;
     }
+    await_remote_robots(bus, ears, managed, out, remote)?;
     commands.send(BusCommand::START)?;
     let mut progress = Progress::default();
     loop {
@@ -281,11 +313,57 @@ fn supervise(
     }
 }
 
-/// Says what the bridge found of the remote solver hosts: this launcher
-/// cannot restart them, only report them.
+/// Waits for the hellos of the robots on robot hosts, which come through
+/// the relay (the last process started) once their hosts have started them.
+fn await_remote_robots(
+    bus: &Bus,
+    ears: &Ears,
+    managed: &mut [Managed],
+    out: &Path,
+    remote: &[RemoteRobot],
+) -> anyhow::Result<()> {
+    let Some(relay) = managed.iter_mut().find(|m| m.spec.kind == Kind::Relay) else {
+        return Ok(());
+    };
+    let log = log_path(out, &relay.spec);
+    let names: Vec<String> = remote
+        .iter()
+        .map(|r| {
+            format!(
+                "{} (on the robot host at {}: is `lsmdp serve robot` running there?)",
+                r.name, r.endpoint
+            )
+        })
+        .collect();
+    let awaited: Vec<Starting> = remote
+        .iter()
+        .zip(&names)
+        .map(|(r, name)| Starting {
+            name,
+            role: Role::Agent,
+            robot: u32::from(r.robot),
+            log: Some(&log),
+        })
+        .collect();
+    let child = relay
+        .child
+        .as_mut()
+        .ok_or_else(|| anyhow!("the relay was not started"))?;
+    await_hellos(bus, &ears.hello, child, &awaited, Some(READY_TIMEOUT))
+}
+
+/// Says what the bridges found of the remote solver and robot hosts: this
+/// launcher cannot restart them, only report them.
 fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> anyhow::Result<()> {
     while let Some(r) = reports.receive()? {
         let line = match r.event {
+            HostReport::ROBOTS_JOINED => format!("robot host {} runs {} of this run's robots", r.name(), r.clients),
+            HostReport::ROBOTS_LOST => format!(
+                "robot host {} is gone (it runs on another host: this launcher cannot restart it); its {} robots stay for the rest of the episode",
+                r.name(),
+                r.clients
+            ),
+            HostReport::ROBOTS_REFUSED => format!("robot host {} refused (see relay.log)", r.name()),
             HostReport::JOINED => format!("solver host {} serves this run", r.name()),
             HostReport::LOST => format!(
                 "solver host {} is gone (it runs on another host: this launcher cannot restart it); the batches of its {} robots go to another host once one is up",
@@ -409,6 +487,7 @@ fn arguments(
                 serde_json_string(parameters),
             ]);
         }
+        Kind::Relay => unreachable!("the relay's arguments are its offers"),
         Kind::Social | Kind::Scripted | Kind::Human => {
             let kind = spec.kind.agent().expect("a robot").name();
             args.extend(["--robot".into(), spec.robot.unwrap_or(0).to_string()]);
@@ -433,6 +512,7 @@ fn serde_json_string(parameters: &world::record::Parameters) -> String {
 fn binary(spec: &ProcessSpec) -> &'static str {
     match spec.kind {
         Kind::Solver if spec.host.is_some() => "lsmdp-bridge",
+        Kind::Relay => "lsmdp-bridge",
         Kind::Solver => "lsmdp-solver",
         Kind::World => "lsmdp-world",
         Kind::Social | Kind::Scripted | Kind::Human => "lsmdp-agent",
@@ -469,7 +549,8 @@ pub(crate) fn child_command(exe: &Path, args: &[String], token: Option<u64>) -> 
     Ok(command)
 }
 
-fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Result<()> {
+/// Starts `m` from `bin_dir`, its output to its log in `out`.
+pub(crate) fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Result<()> {
     let exe = bin_dir.join(binary(&m.spec));
     let mut command = child_command(&exe, &m.args, Some(token))?;
     let log_file = log_path(out, &m.spec);
@@ -497,6 +578,7 @@ fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> anyhow::Res
 fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Result<()> {
     let role = match m.spec.kind {
         Kind::Solver => Role::Solver,
+        Kind::Relay => Role::Bridge,
         Kind::World => Role::World,
         Kind::Social | Kind::Scripted | Kind::Human => Role::Agent,
     };
@@ -528,20 +610,45 @@ pub(crate) struct Starting<'a> {
 /// another schema, one that exits first, and one that takes longer than
 /// [`READY_TIMEOUT`]: how every launcher waits for what it starts.
 pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &Starting) -> anyhow::Result<()> {
-    let Starting { name, role, robot, log } = *starting;
+    await_hellos(bus, hello, child, std::slice::from_ref(starting), Some(READY_TIMEOUT))
+}
+
+/// Waits for the hellos of every one of `awaited`, in any order, all
+/// started by `child` (itself, or on other hosts through it), within
+/// `timeout` (none: as long as it takes), refusing as [`await_hello`] does.
+/// Errors name the first still awaited.
+pub(crate) fn await_hellos(
+    bus: &Bus,
+    hello: &Sub<Hello>,
+    child: &mut Child,
+    awaited: &[Starting],
+    timeout: Option<Duration>,
+) -> anyhow::Result<()> {
+    let mut waiting: Vec<&Starting> = awaited.iter().collect();
     let started = Instant::now();
-    while started.elapsed() < READY_TIMEOUT {
+    while let Some(&&Starting { name, log, .. }) = waiting.first() {
+        if timeout.is_some_and(|t| started.elapsed() >= t) {
+            let _ = child.kill();
+            bail!(
+                "{name} did not say it was ready within {} s",
+                timeout.unwrap_or_default().as_secs()
+            );
+        }
         while let Some(h) = hello.receive()? {
-            if h.magic != HELLO_MAGIC
-                || Role::from_u32(h.role) != Some(role)
-                || (role == Role::Agent && h.robot != robot)
-            {
+            let Some(i) = waiting.iter().position(|s| {
+                h.magic == HELLO_MAGIC
+                    && Role::from_u32(h.role) == Some(s.role)
+                    && (s.role != Role::Agent || h.robot == s.robot)
+            }) else {
                 continue;
-            }
-            if let Some(refusal) = check_schema(&format!("{name} (pid {})", h.pid), h.schema) {
+            };
+            if let Some(refusal) = check_schema(&format!("{} (pid {})", waiting[i].name, h.pid), h.schema) {
                 let _ = child.kill();
                 bail!("{refusal}; refusing to run it");
             }
+            waiting.remove(i);
+        }
+        if waiting.is_empty() {
             return Ok(());
         }
         if let Some(status) = child.try_wait()? {
@@ -560,8 +667,7 @@ pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, star
             bail!("interrupted while starting {name}");
         }
     }
-    let _ = child.kill();
-    bail!("{name} did not say it was ready within {} s", READY_TIMEOUT.as_secs())
+    Ok(())
 }
 
 /// "(pid N) exited with status 3" / "(pid N) was killed by signal 9".

@@ -155,6 +155,29 @@ fn solvers_on_other_hosts_are_checked() {
     assert!(
         load(&world_elsewhere)
             .unwrap_err()
-            .contains("only solvers run on other hosts")
+            .contains("the world runs beside its launcher")
     );
+    // Robots on robot hosts: grouped by host; a human stays at the terminal.
+    let robot = |name: &str, kind: &str, r: u8, host: &str| {
+        let plan = if kind == "scripted" { "plan = \"p.toml\"\n" } else { "" };
+        format!("[[process]]\nname = \"{name}\"\nkind = \"{kind}\"\nrobot = {r}\n{plan}host = \"{host}\"\n")
+    };
+    let file = |robots: String| {
+        let dir = std::env::temp_dir().join(format!("lsmdp-launch-robot-hosts-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("r{}.toml", robots.len()));
+        std::fs::write(&path, format!("{}{world}{robots}", solver("s", None))).unwrap();
+        LaunchFile::load(&path).map_err(|e| e.problem)
+    };
+    let both = file(robot("y", "social", 0, "tcp/b:7448") + &robot("r", "scripted", 1, "tcp/b:7448")).unwrap();
+    let hosts = both.robot_hosts();
+    assert_eq!(hosts.len(), 1);
+    assert_eq!((hosts[0].0.as_str(), hosts[0].1.len()), ("tcp/b:7448", 2));
+    let human = file(robot("y", "social", 0, "tcp/b:7448") + &robot("r", "human", 1, "tcp/c:7448")).unwrap_err();
+    assert!(
+        human.contains("process r: a human robot plays at the launcher's terminal"),
+        "{human}"
+    );
+    let bad = file(robot("y", "social", 0, "b:7448") + &robot("r", "social", 1, "tcp/c:7448")).unwrap_err();
+    assert!(bad.contains("process y: host `b:7448`"), "{bad}");
 }

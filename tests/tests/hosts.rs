@@ -444,3 +444,177 @@ fn a_solver_host_in_another_network_namespace_serves_a_run() {
     );
     host.stop();
 }
+
+/// A robot host started by the test: `lsmdp serve robot`, in a process
+/// group of its own (its relay, solver and robots with it), its output in a file.
+struct RobotHost {
+    child: Child,
+    endpoint: String,
+    output: PathBuf,
+}
+
+impl RobotHost {
+    /// Starts a robot host listening on a free loopback port; a run may
+    /// start before it is up (its relay keeps trying).
+    fn start(dir: &Path, name: &str) -> RobotHost {
+        use std::os::unix::process::CommandExt;
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let output = dir.join(format!("{name}.out"));
+        let file = std::fs::File::create(&output).unwrap();
+        let out = dir.join(name);
+        let child = command(&[
+            "serve",
+            "robot",
+            "--listen",
+            &endpoint,
+            "--name",
+            name,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdin(Stdio::null())
+        .stdout(file.try_clone().unwrap())
+        .stderr(file)
+        .process_group(0)
+        .spawn()
+        .expect("lsmdp serve robot starts");
+        RobotHost {
+            child,
+            endpoint,
+            output,
+        }
+    }
+
+    /// What it printed so far.
+    fn said(&self) -> String {
+        std::fs::read_to_string(&self.output).unwrap_or_default()
+    }
+
+    /// The host as a machine that dies: its whole process group SIGKILLed at once.
+    fn crash(mut self) {
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &format!("-{}", self.child.id())])
+            .status();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for RobotHost {
+    /// A test that fails leaves no host behind.
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = Command::new("kill")
+                .args(["-KILL", "--", &format!("-{}", self.child.id())])
+                .status();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+#[test]
+fn robots_on_a_robot_host_record_what_play_does_run_after_run() {
+    // Red, then yellow, then both, on one robot host: its relay carries
+    // states, actions and beliefs; the world and record stay with the launcher.
+    let dir = scratch("robot_host");
+    let host = RobotHost::start(&dir, "robothost");
+    let episode = ["--layout", TINY, "--ticks", "12"];
+    for (i, robots) in [&["1"][..], &["0"], &["0", "1"]].iter().enumerate() {
+        let placed: Vec<String> = robots.iter().map(|r| format!("{r}={}", host.endpoint)).collect();
+        let mut args: Vec<&str> = episode.to_vec();
+        for p in &placed {
+            args.extend(["--robot-host", p]);
+        }
+        let StartedRun { out, child, .. } = start_run(&format!("robot_host_{i}"), &args);
+        let printed = finish_ok(child, &format!("robots {robots:?} on the robot host"));
+        assert!(
+            printed.contains("robot host robothost (zenoh id") && printed.contains("runs"),
+            "the launcher names the robot host: {printed}"
+        );
+        assert_same_as_play(&dir, &out, &episode, &format!("robots {robots:?} on a robot host"));
+        // Those robots' logs are on the robot host, not beside the launcher.
+        for (r, name) in [(0, "yellow"), (1, "red")] {
+            let here = out.join(format!("{name}.log")).exists();
+            assert_eq!(
+                here,
+                !robots.contains(&r.to_string().as_str()),
+                "{name}.log, robots {robots:?}"
+            );
+        }
+    }
+    let said = host.said();
+    assert_eq!(said.matches("the run is over").count(), 3, "{said}");
+}
+
+#[test]
+fn a_robot_killed_on_its_robot_host_is_restarted_there() {
+    let mut moments = Moments::new();
+    let dir = scratch("robot_host_restart");
+    let host = RobotHost::start(&dir, "restarts");
+    let placed = format!("1={}", host.endpoint);
+    let episode = ["--layout", TINY, "--ticks", "40"];
+    let mut args = episode.to_vec();
+    args.extend(["--robot-host", &placed]);
+    let StartedRun {
+        out,
+        mut watcher,
+        child,
+        ..
+    } = start_run("robot_host_restart_run", &args);
+    // Its hello comes through the relay, with its pid on (this) robot host.
+    let red = watcher.pid_of(Role::Agent, 1, LONG);
+    let at = moments.pick(1..30) as u32;
+    watcher.until_tick(at, LONG);
+    std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
+    eprintln!("red dies on its robot host at tick {at}");
+    kill(red, "-KILL");
+    finish_ok(child, &format!("red killed on its robot host at tick {at}"));
+    assert!(host.said().contains("restarting red"), "{}", host.said());
+    assert_same_as_play(
+        &dir,
+        &out,
+        &episode,
+        &format!("red killed on its robot host at tick {at}"),
+    );
+}
+
+#[test]
+fn a_robot_host_that_dies_mid_episode_is_reported_and_its_robot_stays() {
+    let mut moments = Moments::new();
+    for (layout, levels, length) in [(TINY, "2,1", 40), ("scenarios/layouts/small.toml", "1,1", 10)] {
+        let dir = scratch("robot_host_dies");
+        let host = RobotHost::start(&dir, "doomed");
+        let placed = format!("1={}", host.endpoint);
+        let ticks_text = length.to_string();
+        let episode = ["--layout", layout, "--ticks", &ticks_text, "--levels", levels];
+        let mut args = episode.to_vec();
+        args.extend(["--robot-host", &placed]);
+        let StartedRun {
+            out,
+            mut watcher,
+            child,
+            ..
+        } = start_run("robot_host_dies_run", &args);
+        let at = moments.pick(1..length as u64 - 3) as u32;
+        watcher.until_tick(at, LONG);
+        std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
+        eprintln!("{layout}: the robot host dies at tick {at}");
+        host.crash();
+        let printed = finish_ok(child, &format!("{layout}, robot host killed at tick {at}"));
+        assert!(
+            printed.contains("robot host doomed") && printed.contains("is gone"),
+            "the launcher reports the lost robot host: {printed}"
+        );
+        // Red stays from the tick after it went; before, the record is play's.
+        let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+        let recorded = ticks(&record);
+        assert_eq!(recorded.len(), length, "{layout}: every tick recorded");
+        let play = play_record(&dir, "play", &episode);
+        let played = comparable(&play);
+        let mine = comparable(&record);
+        let lost = (at as usize).min(recorded.len());
+        assert_eq!(mine[..lost], played[..lost], "{layout}: the ticks before the host died");
+        let last = &recorded[length - 1];
+        assert_eq!(last["defaulted"][1], true, "{layout}: red stays at the end: {last}");
+        assert_eq!(last["actions"][1], 0, "{layout}: red stays at the end: {last}");
+    }
+}

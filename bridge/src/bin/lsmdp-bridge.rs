@@ -1,11 +1,14 @@
-//! `lsmdp-bridge`: joins a run's bus on this host to solver hosts on others,
-//! over Zenoh. `lsmdp serve solver` starts one in `host` mode beside its
-//! solver; `lsmdp run --solver` starts one in `run` mode in the solver's place.
+//! `lsmdp-bridge`: joins a run's bus on this host to other hosts, over
+//! Zenoh. `lsmdp serve solver` starts one in `host` mode beside its solver;
+//! `lsmdp run --solver` starts one in `run` mode in the solver's place. A
+//! run with robots on robot hosts has a `relay` beside its launcher, and
+//! each robot host (`lsmdp serve robot`) a `robot-host` relay for it.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use bridge::relay::{self, Offer, RelayOptions, RobotHostOptions};
 use bridge::remote_solver::{self, RunOptions};
 use bridge::solver_host::{self, HostOptions};
 use bridge::{Common, Failure, session};
@@ -20,18 +23,25 @@ struct Args {
     mode: Mode,
 }
 
-/// What both modes are told: the bus on this host, its layout, Zenoh's configuration.
+/// What every mode is told: the bus on this host and Zenoh's configuration.
 #[derive(clap::Args)]
-struct CommonArgs {
-    /// This host's bus: the run's, or this solver host's own.
+struct BusArgs {
+    /// This host's bus: the run's, or this host's own.
     #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: String,
-    /// The layout file its solver solves [default: the built-in small world].
-    #[arg(long, value_name = "FILE")]
-    layout: Option<PathBuf>,
     /// A Zenoh configuration file (JSON5), for TLS and the like.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+}
+
+/// What the two solver modes are told: the bus, and the layout solved.
+#[derive(clap::Args)]
+struct CommonArgs {
+    #[command(flatten)]
+    bus: BusArgs,
+    /// The layout file its solver solves [default: the built-in small world].
+    #[arg(long, value_name = "FILE")]
+    layout: Option<PathBuf>,
 }
 
 impl CommonArgs {
@@ -42,10 +52,19 @@ impl CommonArgs {
             None => Layout::default_small(),
         };
         Ok(Common {
-            prefix: self.prefix,
+            prefix: self.bus.prefix,
             fingerprint: layout.fingerprint(),
-            zenoh_config: self.zenoh_config,
+            zenoh_config: self.bus.zenoh_config,
         })
+    }
+}
+
+impl BusArgs {
+    fn relay(self) -> RelayOptions {
+        RelayOptions {
+            prefix: self.prefix,
+            zenoh_config: self.zenoh_config,
+        }
     }
 }
 
@@ -72,6 +91,33 @@ enum Mode {
         /// How long the run may be without a usable solver host before it stops, in seconds.
         #[arg(long, value_name = "S", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=86_400))]
         host_timeout_s: u64,
+    },
+    /// Carry the run on this bus to the robot hosts its launcher's offers name.
+    Relay {
+        #[command(flatten)]
+        bus: BusArgs,
+        /// An offer of robots to one robot host, as the launcher wrote it
+        /// (JSON with its `endpoint` and `robots`); one per robot host.
+        #[arg(long, value_name = "FILE", required = true)]
+        offer: Vec<PathBuf>,
+    },
+    /// On a robot host: wait for a run's offer of robots, write it to
+    /// `--taken`, then carry that run to this host's bus.
+    RobotHost {
+        #[command(flatten)]
+        bus: BusArgs,
+        /// The Zenoh endpoints to listen on (comma-separated).
+        #[arg(long, value_delimiter = ',', default_value = "tcp/127.0.0.1:7448", value_parser = session::parse_endpoint)]
+        listen: Vec<String>,
+        /// How runs' logs name this host [default: the machine's name].
+        #[arg(long)]
+        name: Option<String>,
+        /// Where to write the offer taken (this host starts its robots from it).
+        #[arg(long, value_name = "FILE")]
+        taken: PathBuf,
+        /// How long the run may be gone before this relay ends, in seconds.
+        #[arg(long, value_name = "S", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=86_400))]
+        run_timeout_s: u64,
     },
 }
 
@@ -109,7 +155,58 @@ fn serve(mode: Mode) -> Result<(), Failure> {
             connect: solver,
             host_timeout: Duration::from_secs(host_timeout_s),
         }),
+        Mode::Relay { bus, offer } => {
+            let offers = offer.iter().map(|path| read_offer(path)).collect::<Result<_, _>>()?;
+            let token = std::env::var(bus_schemas::RUN_TOKEN)
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .ok_or_else(|| {
+                    Failure::Error(format!(
+                        "a relay is started by its run's launcher, which sets {}",
+                        bus_schemas::RUN_TOKEN
+                    ))
+                })?;
+            relay::launcher(&bus.relay(), offers, token)
+        }
+        Mode::RobotHost {
+            bus,
+            listen,
+            name,
+            taken,
+            run_timeout_s,
+        } => relay::robot_host(
+            &bus.relay(),
+            &RobotHostOptions {
+                listen,
+                name: name.unwrap_or_else(machine_name),
+                taken,
+                run_timeout: Duration::from_secs(run_timeout_s),
+            },
+        ),
     }
+}
+
+/// An offer file: its text, and the robot host and robots it names.
+fn read_offer(path: &std::path::Path) -> Result<Offer, Failure> {
+    let bad = |why: String| Failure::Error(format!("{}: {why}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read the offer: {e}")))?;
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not an offer: {e}")))?;
+    let endpoint = value
+        .get("endpoint")
+        .and_then(serde_json::Value::as_str)
+        .ok_or_else(|| bad("an offer names its robot host's `endpoint`".into()))
+        .and_then(|e| session::parse_endpoint(e).map_err(bad))?;
+    let robots = value
+        .get("robots")
+        .and_then(serde_json::Value::as_array)
+        .map(|rs| {
+            rs.iter()
+                .filter_map(|r| r.get("robot").and_then(serde_json::Value::as_u64))
+                .map(|r| r as usize)
+                .collect()
+        })
+        .unwrap_or_default();
+    Ok(Offer { endpoint, text, robots })
 }
 
 /// This machine's name, as the kernel has it.
