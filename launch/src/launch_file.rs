@@ -31,6 +31,10 @@ pub struct LaunchFile {
     /// How long the world waits for each action, in ms.
     #[serde(default = "default_deadline")]
     pub deadline_ms: u64,
+    /// A Zenoh configuration file (JSON5: TLS, see the README) for the
+    /// bridges to this run's solver and robot hosts.
+    #[serde(default)]
+    pub zenoh_config: Option<PathBuf>,
     /// The processes.
     #[serde(rename = "process")]
     pub processes: Vec<ProcessSpec>,
@@ -197,6 +201,7 @@ impl LaunchFile {
             planner,
             pruning,
             deadline_ms,
+            zenoh_config: None,
             processes: vec![
                 process("solver", Kind::Solver, None, Restart::OnFailure),
                 process("world", Kind::World, None, Restart::OnFailure),
@@ -280,6 +285,7 @@ impl LaunchFile {
             }
         };
         anchor(&mut file.episode.scenario_file);
+        anchor(&mut file.zenoh_config);
         if let Some(layout) = &mut file.episode.layout {
             *layout = world::Layout::anchored(dir, layout);
         }
@@ -342,6 +348,9 @@ impl LaunchFile {
                 )
         {
             return Err("backend, threads, memory_mib and cache_mib are the solver host's (`lsmdp serve solver --backend B -- --threads N`), not a run's on remote solvers".into());
+        }
+        if self.zenoh_config.is_some() && self.processes.iter().all(|p| p.host.is_none()) {
+            return Err("zenoh_config is for runs with solvers or robots on other hosts (`host`)".into());
         }
         if remote > 0 && remote != count(Kind::Solver) {
             return Err("a run's solvers are all on this host (one) or all on other hosts (`host`), not both".into());

@@ -226,6 +226,8 @@ struct Hosted<'a> {
     solver: Option<Managed>,
     robots: Vec<Managed>,
     token: u64,
+    /// The host's Zenoh configuration, for a bridge to the run's solver hosts too.
+    zenoh_config: Option<PathBuf>,
 }
 
 /// Waits for a run's offer on bus `prefix`, runs its robots until the run ends.
@@ -247,9 +249,7 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
     if let Some(name) = &args.name {
         relay_args.extend(["--name".into(), name.clone()]);
     }
-    if let Some(config) = &args.zenoh_config {
-        relay_args.extend(["--zenoh-config".into(), config.display().to_string()]);
-    }
+    relay_args.extend(supervisor::zenoh_config_flag(args.zenoh_config.as_deref()));
     let mut hosted = Hosted {
         bus: &bus,
         dir: dir.clone(),
@@ -258,6 +258,7 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         solver: None,
         robots: Vec::new(),
         token: 0,
+        zenoh_config: args.zenoh_config.clone(),
     };
     supervisor::spawn(&mut hosted.relay, bin_dir, &dir, 0)?;
     emit(&format!(
@@ -329,6 +330,7 @@ impl Hosted<'_> {
                 vec!["run".into(), "--prefix".into(), prefix.clone()],
                 vec!["--solver".into(), offer.solver_hosts.join(",")],
                 here(&offer.solver_args),
+                supervisor::zenoh_config_flag(self.zenoh_config.as_deref()),
             ]
             .concat(),
         };

@@ -34,8 +34,8 @@ pub(crate) struct RunArgs {
     /// Solver hosts to use instead of a solver here, comma-separated Zenoh endpoints of `lsmdp serve solver`s (tcp/HOST:7447[,tcp/HOST2:7447]).
     #[arg(long, value_name = "ENDPOINTS", value_delimiter = ',', value_parser = crate::launch_file::parse_endpoint)]
     solver: Vec<String>,
-    /// A Zenoh configuration file (JSON5) for the bridge to the solver hosts: TLS, see the README.
-    #[arg(long, value_name = "FILE", requires = "solver")]
+    /// A Zenoh configuration file (JSON5) for the bridges to the solver and robot hosts: TLS, see the README.
+    #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
     /// A robot on a robot host instead of here: ROBOT=ENDPOINT, such as 1=tcp/10.0.0.3:7448 (`lsmdp serve robot` there); repeat for both.
     #[arg(long, value_name = "ROBOT=ENDPOINT", value_parser = parse_robot_host)]
@@ -101,11 +101,7 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     for (robot, endpoint) in &args.robot_host {
         file = file.with_robot_host(*robot, endpoint);
     }
-    if let Some(config) = &args.zenoh_config {
-        for p in file.processes.iter_mut().filter(|p| p.host.is_some()) {
-            p.args.extend(["--zenoh-config".into(), config.display().to_string()]);
-        }
-    }
+    file.zenoh_config = args.zenoh_config;
     args.output.run(&file)
 }
 

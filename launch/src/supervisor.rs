@@ -127,7 +127,11 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
         .iter()
         .map(|spec| Managed {
             args: match spec.kind {
-                Kind::Relay => crate::robot_host::relay_arguments(&prefix, &offers),
+                Kind::Relay => [
+                    crate::robot_host::relay_arguments(&prefix, &offers),
+                    zenoh_config_flag(file.zenoh_config.as_deref()),
+                ]
+                .concat(),
                 _ => arguments(file, spec, &prefix, out, &episode, &parameters),
             },
             spec: spec.clone(),
@@ -469,6 +473,7 @@ fn arguments(
             if let Some(layout) = &episode.layout_path {
                 args.extend(["--layout".into(), layout.display().to_string()]);
             }
+            args.extend(zenoh_config_flag(file.zenoh_config.as_deref()));
         }
         Kind::Solver => {
             if let Some(layout) = &episode.layout_path {
@@ -503,6 +508,14 @@ fn arguments(
     }
     args.extend(spec.args.iter().cloned());
     args
+}
+
+/// `--zenoh-config FILE` for a bridge, when the run names one.
+pub(crate) fn zenoh_config_flag(config: Option<&Path>) -> Vec<String> {
+    config
+        .iter()
+        .flat_map(|c| ["--zenoh-config".to_string(), c.display().to_string()])
+        .collect()
 }
 
 fn serde_json_string(parameters: &world::record::Parameters) -> String {

@@ -410,7 +410,7 @@ impl Drop for Namespaces {
 }
 
 #[test]
-fn a_solver_host_in_another_network_namespace_serves_a_run() {
+fn a_solver_host_and_a_robot_host_in_another_network_namespace_serve_a_run() {
     let namespaces = match Namespaces::make() {
         Ok(n) => n,
         Err(why) => {
@@ -427,17 +427,32 @@ fn a_solver_host_in_another_network_namespace_serves_a_run() {
         "tcp/10.213.7.1:7447",
         &["ip", "netns", "exec", host_ns],
     );
+    // Red there too, with a bridge of its own to the solver host beside it.
+    let robots = RobotHost::start_at(
+        &dir,
+        "nsrobots",
+        "tcp/10.213.7.1:7448",
+        &["ip", "netns", "exec", host_ns],
+    );
     let episode = ["--layout", TINY, "--ticks", "12"];
+    let placed = ["--robot-host", "1=tcp/10.213.7.1:7448"];
     let started = Instant::now();
     let (out, printed) = run_with(
         &dir,
         "nsrun",
         &["tcp/10.213.7.1:7447"],
-        &episode,
+        &[&episode[..], &placed].concat(),
         &["ip", "netns", "exec", run_ns],
     );
     assert!(printed.contains("solver host nshost"), "{printed}");
-    assert_same_as_play(&dir, &out, &episode, "a run whose solver host is in another namespace");
+    assert!(printed.contains("robot host nsrobots"), "{printed}");
+    assert!(robots.said().contains("gives this host red"), "{}", robots.said());
+    assert_same_as_play(
+        &dir,
+        &out,
+        &episode,
+        "a run whose solver and robot hosts are in another namespace",
+    );
     eprintln!(
         "the run across namespaces took {:.1} s",
         started.elapsed().as_secs_f64()
@@ -457,21 +472,28 @@ impl RobotHost {
     /// Starts a robot host listening on a free loopback port; a run may
     /// start before it is up (its relay keeps trying).
     fn start(dir: &Path, name: &str) -> RobotHost {
+        RobotHost::start_at(dir, name, &format!("tcp/127.0.0.1:{}", free_port()), &[])
+    }
+
+    /// Starts a robot host listening on `endpoint`, run under `wrapper`.
+    fn start_at(dir: &Path, name: &str, endpoint: &str, wrapper: &[&str]) -> RobotHost {
         use std::os::unix::process::CommandExt;
-        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
         let output = dir.join(format!("{name}.out"));
         let file = std::fs::File::create(&output).unwrap();
         let out = dir.join(name);
-        let child = command(&[
-            "serve",
-            "robot",
-            "--listen",
-            &endpoint,
-            "--name",
-            name,
-            "--out",
-            out.to_str().unwrap(),
-        ])
+        let child = wrapped(
+            wrapper,
+            &[
+                "serve",
+                "robot",
+                "--listen",
+                endpoint,
+                "--name",
+                name,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        )
         .stdin(Stdio::null())
         .stdout(file.try_clone().unwrap())
         .stderr(file)
@@ -480,7 +502,7 @@ impl RobotHost {
         .expect("lsmdp serve robot starts");
         RobotHost {
             child,
-            endpoint,
+            endpoint: endpoint.to_string(),
             output,
         }
     }
@@ -617,4 +639,96 @@ fn a_robot_host_that_dies_mid_episode_is_reported_and_its_robot_stays() {
         assert_eq!(last["defaulted"][1], true, "{layout}: red stays at the end: {last}");
         assert_eq!(last["actions"][1], 0, "{layout}: red stays at the end: {last}");
     }
+}
+
+#[test]
+fn the_launchers_relay_killed_mid_episode_is_restarted_and_the_episode_completes() {
+    let mut moments = Moments::new();
+    let dir = scratch("relay_kill");
+    let host = RobotHost::start(&dir, "patient");
+    let placed = format!("1={}", host.endpoint);
+    let episode = ["--layout", TINY, "--ticks", "40"];
+    let mut args = episode.to_vec();
+    args.extend(["--robot-host", &placed]);
+    let StartedRun {
+        out,
+        mut watcher,
+        child,
+        ..
+    } = start_run("relay_kill_run", &args);
+    let relay = watcher.pid_of(Role::Bridge, 0, LONG);
+    let at = moments.pick(1..30) as u32;
+    watcher.until_tick(at, LONG);
+    std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
+    eprintln!("the launcher's relay dies at tick {at}");
+    kill(relay, "-KILL");
+    let printed = finish_ok(child, &format!("relay killed at tick {at}"));
+    assert!(printed.contains("restarting relay"), "{printed}");
+    assert_same_as_play(
+        &dir,
+        &out,
+        &episode,
+        &format!("the launcher's relay killed at tick {at}"),
+    );
+    // The robot host served one run throughout: it was not handed the robot again.
+    assert_eq!(host.said().matches("gives this host").count(), 1, "{}", host.said());
+}
+
+#[test]
+fn relays_of_another_schema_version_refuse_each_other_in_one_line() {
+    let dir = scratch("relay_schema");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let old = bus_schemas::SCHEMA_VERSION - 1;
+    let offer = dir.join("offer.json");
+    std::fs::write(
+        &offer,
+        format!("{{\"endpoint\": \"{endpoint}\", \"token\": 7, \"robots\": [{{\"robot\": 1}}]}}"),
+    )
+    .unwrap();
+    let taken = dir.join("taken.json");
+    let spawn = |args: &[&str], schema: Option<u32>| {
+        let mut c = Command::new(binary("lsmdp-bridge"));
+        c.args(args).env(bus_schemas::RUN_TOKEN, "7");
+        if let Some(v) = schema {
+            c.env("LSMDP_TEST_SCHEMA_VERSION", v.to_string());
+        }
+        c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+    };
+    let robot_host = spawn(
+        &[
+            "robot-host",
+            "--prefix",
+            &prefix("oldrobots"),
+            "--listen",
+            &endpoint,
+            "--taken",
+            taken.to_str().unwrap(),
+        ],
+        Some(old),
+    );
+    let launcher = spawn(
+        &[
+            "relay",
+            "--prefix",
+            &prefix("newrun"),
+            "--offer",
+            offer.to_str().unwrap(),
+        ],
+        None,
+    );
+    // Both refuse at once; give them a few seconds to refuse more than once.
+    std::thread::sleep(Duration::from_secs(4));
+    let versions =
+        |line: &&str| line.contains(&format!("version {old}")) && line.contains(&format!("version {}", old + 1));
+    for (who, mut child) in [("the old robot host", robot_host), ("the run's relay", launcher)] {
+        let _ = child.kill();
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        let refusals: Vec<&str> = err.lines().filter(|l| l.starts_with("lsmdp-bridge: refused")).collect();
+        assert!(
+            refusals.len() == 1 && refusals.iter().all(versions),
+            "{who} refuses once: {err}"
+        );
+    }
+    assert!(!taken.exists(), "the old robot host took the offer");
 }
