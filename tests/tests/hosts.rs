@@ -567,36 +567,46 @@ fn robots_on_a_robot_host_record_what_play_does_run_after_run() {
     assert_eq!(said.matches("the run is over").count(), 3, "{said}");
 }
 
+/// The tiny world's 40 ticks with red on a fresh robot host, twice, the
+/// process that says hello as `victim` (robot `robot`) SIGKILLed at a random
+/// tick each time: each episode completes with play's record. The robot
+/// host and what the launcher printed, for each.
+fn red_on_a_robot_host_killing(name: &str, victim: Role, robot: u32, who: &str) -> Vec<(RobotHost, String)> {
+    let mut moments = Moments::new();
+    (0..2)
+        .map(|i| {
+            let dir = scratch(&format!("{name}_{i}"));
+            let host = RobotHost::start(&dir, "robots");
+            let placed = format!("1={}", host.endpoint);
+            let episode = ["--layout", TINY, "--ticks", "40"];
+            let mut args = episode.to_vec();
+            args.extend(["--robot-host", &placed]);
+            let StartedRun {
+                out,
+                mut watcher,
+                child,
+                ..
+            } = start_run(&format!("{name}_run"), &args);
+            // A robot's hello comes through the relay, with its pid on (this) robot host.
+            let pid = watcher.pid_of(victim, robot, LONG);
+            let at = moments.pick(1..30) as u32;
+            watcher.until_tick(at, LONG);
+            std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
+            eprintln!("{who} dies at tick {at}");
+            kill(pid, "-KILL");
+            let what = format!("{who} killed at tick {at}");
+            let printed = finish_ok(child, &what);
+            assert_same_as_play(&dir, &out, &episode, &what);
+            (host, printed)
+        })
+        .collect()
+}
+
 #[test]
 fn a_robot_killed_on_its_robot_host_is_restarted_there() {
-    let mut moments = Moments::new();
-    let dir = scratch("robot_host_restart");
-    let host = RobotHost::start(&dir, "restarts");
-    let placed = format!("1={}", host.endpoint);
-    let episode = ["--layout", TINY, "--ticks", "40"];
-    let mut args = episode.to_vec();
-    args.extend(["--robot-host", &placed]);
-    let StartedRun {
-        out,
-        mut watcher,
-        child,
-        ..
-    } = start_run("robot_host_restart_run", &args);
-    // Its hello comes through the relay, with its pid on (this) robot host.
-    let red = watcher.pid_of(Role::Agent, 1, LONG);
-    let at = moments.pick(1..30) as u32;
-    watcher.until_tick(at, LONG);
-    std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
-    eprintln!("red dies on its robot host at tick {at}");
-    kill(red, "-KILL");
-    finish_ok(child, &format!("red killed on its robot host at tick {at}"));
-    assert!(host.said().contains("restarting red"), "{}", host.said());
-    assert_same_as_play(
-        &dir,
-        &out,
-        &episode,
-        &format!("red killed on its robot host at tick {at}"),
-    );
+    for (host, _) in red_on_a_robot_host_killing("robot_restart", Role::Agent, 1, "red on its robot host") {
+        assert!(host.said().contains("restarting red"), "{}", host.said());
+    }
 }
 
 #[test]
@@ -643,35 +653,11 @@ fn a_robot_host_that_dies_mid_episode_is_reported_and_its_robot_stays() {
 
 #[test]
 fn the_launchers_relay_killed_mid_episode_is_restarted_and_the_episode_completes() {
-    let mut moments = Moments::new();
-    let dir = scratch("relay_kill");
-    let host = RobotHost::start(&dir, "patient");
-    let placed = format!("1={}", host.endpoint);
-    let episode = ["--layout", TINY, "--ticks", "40"];
-    let mut args = episode.to_vec();
-    args.extend(["--robot-host", &placed]);
-    let StartedRun {
-        out,
-        mut watcher,
-        child,
-        ..
-    } = start_run("relay_kill_run", &args);
-    let relay = watcher.pid_of(Role::Bridge, 0, LONG);
-    let at = moments.pick(1..30) as u32;
-    watcher.until_tick(at, LONG);
-    std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
-    eprintln!("the launcher's relay dies at tick {at}");
-    kill(relay, "-KILL");
-    let printed = finish_ok(child, &format!("relay killed at tick {at}"));
-    assert!(printed.contains("restarting relay"), "{printed}");
-    assert_same_as_play(
-        &dir,
-        &out,
-        &episode,
-        &format!("the launcher's relay killed at tick {at}"),
-    );
-    // The robot host served one run throughout: it was not handed the robot again.
-    assert_eq!(host.said().matches("gives this host").count(), 1, "{}", host.said());
+    for (host, printed) in red_on_a_robot_host_killing("relay_kill", Role::Bridge, 0, "the launcher's relay") {
+        assert!(printed.contains("restarting relay"), "{printed}");
+        // The robot host served one run throughout: it was not handed the robot again.
+        assert_eq!(host.said().matches("gives this host").count(), 1, "{}", host.said());
+    }
 }
 
 #[test]
