@@ -166,20 +166,19 @@ pub fn parse_robot_host(key: &str) -> Option<(String, u32, String)> {
     Some((zid.to_string(), schema.parse().ok()?, name.to_string()))
 }
 
-/// The token of a robot host `zid` while it serves `run`'s robots.
-pub fn serving_token(run: &str, zid: &str) -> String {
-    format!("lsmdp/run/{run}/robots/{zid}")
+/// The token of the robot host `zid` while it serves the offer that `run`'s
+/// session `offerer` made it.
+pub fn serving_token(run: &str, zid: &str, offerer: &str) -> String {
+    format!("lsmdp/run/{run}/robots/{zid}/{offerer}")
 }
 
-/// The tokens of the robot hosts serving `run`.
-pub fn serving(run: &str) -> String {
-    format!("lsmdp/run/{run}/robots/*")
-}
+/// Every robot host's serving tokens, of every run.
+pub const ALL_SERVING: &str = "lsmdp/run/*/robots/*/*";
 
-/// The robot host of a key from [`serving`].
-pub fn parse_serving(key: &str) -> Option<String> {
-    let (_, [zid]) = run_key(key, "robots")?;
-    Some(zid.to_string())
+/// The run, robot host and offering session of a key from [`ALL_SERVING`].
+pub fn parse_serving(key: &str) -> Option<(String, String, String)> {
+    let (run, [zid, offerer]) = run_key(key, "robots")?;
+    Some((run, zid.to_string(), offerer.to_string()))
 }
 
 /// `name` as one chunk of a key: no `/`, no wildcards, never empty.
@@ -233,6 +232,9 @@ mod tests {
             parse_robot_host(&robot_host_token("9a", 4, "lab pc")),
             Some(("9a".into(), 4, "lab_pc".into()))
         );
-        assert_eq!(parse_serving(&serving_token("run_1", "9a")), Some("9a".into()));
+        assert_eq!(
+            parse_serving(&serving_token("run_1", "9a", "7b")),
+            Some(("run_1".into(), "9a".into(), "7b".into()))
+        );
     }
 }

@@ -28,8 +28,9 @@ pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Pa
         // and no peers of peers (a run uses the solver hosts it names).
         ("scouting/multicast/enabled", "false".into()),
         ("scouting/gossip/enabled", "false".into()),
-        // Open at once, and keep trying a host that is not up (yet, or again).
-        ("connect/timeout_ms", "0".into()),
+        // Open at once, and keep trying a host that is not up (yet, or
+        // again) in the background: no timeout (0 would try once only).
+        ("connect/timeout_ms", "-1".into()),
         ("connect/exit_on_failure", "false".into()),
         (
             "connect/retry",
@@ -58,12 +59,12 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
         .join("; ");
-    joined
-        .split(" at /")
-        .next()
-        .unwrap_or_default()
-        .trim_end_matches('.')
-        .to_string()
+    let cut = joined.split(" at /").next().unwrap_or_default().trim_end_matches('.');
+    // The source location cut off took a bracket's other half with it.
+    match cut.matches('[').count() > cut.matches(']').count() {
+        true => cut.replacen('[', "", 1),
+        false => cut.to_string(),
+    }
 }
 
 /// Checks one endpoint as `--listen` and `--solver` take it: `tcp/HOST:PORT`

@@ -362,6 +362,10 @@ impl HostReport {
     pub const ROBOTS_LOST: u32 = 5;
     /// A robot host was refused (another schema).
     pub const ROBOTS_REFUSED: u32 = 6;
+    /// A robot host serves another run now: this run's robots wait for it.
+    pub const ROBOTS_BUSY: u32 = 7;
+    /// No robot host has answered at the endpoint `name` yet.
+    pub const ROBOTS_WAITING: u32 = 8;
 
     /// The report of `event` about the host `name` (cut to 96 bytes at a character boundary).
     pub fn new(event: u32, name: &str, clients: u32) -> HostReport {

@@ -82,6 +82,13 @@ pub(crate) fn write_offers(
     token: u64,
     robot_args: impl Fn(&ProcessSpec) -> Vec<String>,
 ) -> anyhow::Result<Vec<PathBuf>> {
+    // Offers of an earlier run in this folder are not this run's.
+    for stale in std::fs::read_dir(out).into_iter().flatten().flatten() {
+        let name = stale.file_name().to_string_lossy().into_owned();
+        if name.starts_with("offer-") && name.ends_with(".json") {
+            let _ = std::fs::remove_file(stale.path());
+        }
+    }
     let mut paths = Vec::new();
     for (i, (endpoint, specs)) in file.robot_hosts().into_iter().enumerate() {
         let mut files: Vec<ShippedFile> = Vec::new();
@@ -189,6 +196,9 @@ pub(crate) struct RobotHostArgs {
     /// A Zenoh configuration file (JSON5), for TLS (see the README).
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+    /// How long a run may be gone (its launcher unreachable) before its robots here stop, in seconds.
+    #[arg(long, value_name = "S", default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..=86_400))]
+    run_timeout_s: u64,
 }
 
 /// How serving one run ended.
@@ -245,6 +255,8 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         args.listen.join(","),
         "--taken".into(),
         dir.join("offer.json").display().to_string(),
+        "--run-timeout-s".into(),
+        args.run_timeout_s.to_string(),
     ];
     if let Some(name) = &args.name {
         relay_args.extend(["--name".into(), name.clone()]);
@@ -261,11 +273,6 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         zenoh_config: args.zenoh_config.clone(),
     };
     supervisor::spawn(&mut hosted.relay, bin_dir, &dir, 0)?;
-    emit(&format!(
-        "lsmdp serve robot: waiting for a run on {} (logs in {}); Ctrl-C to stop\n",
-        args.listen.join(", "),
-        dir.display()
-    ))?;
     let relay_log = dir.join("relay.log");
     let waited = Starting {
         name: "the relay",
@@ -278,24 +285,58 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         .child
         .as_mut()
         .ok_or_else(|| anyhow!("the relay was not started"))?;
-    let taken = supervisor::await_hellos(&bus, &hello, child, std::slice::from_ref(&waited), None);
-    let ending = match taken {
+    // It says hello once it listens.
+    let ending = match supervisor::await_hello(&bus, &hello, child, &waited) {
         Err(_) if bus_schemas::termination_requested() => Ok(Served::Stopped),
         Err(e) => Err(e),
-        Ok(()) => hosted.run(&hello).or_else(|e| {
-            // A run that cannot start here fails there (its launcher reports it); this host goes on.
-            eprintln!("lsmdp serve robot: error: {e:#}");
-            Ok(match bus_schemas::termination_requested() {
-                true => Served::Stopped,
-                false => Served::Next,
+        Ok(()) => {
+            emit(&format!(
+                "lsmdp serve robot: waiting for a run on {} (logs in {}); Ctrl-C to stop\n",
+                args.listen.join(", "),
+                dir.display()
+            ))?;
+            hosted.wait_for_offer().and_then(|offered| match offered {
+                false => Ok(Served::Stopped),
+                true => hosted.run(&hello).or_else(|e| {
+                    // A run that cannot start here: its launcher hears that this host is gone.
+                    eprintln!("lsmdp serve robot: error: {e:#}");
+                    Ok(match bus_schemas::termination_requested() {
+                        true => Served::Stopped,
+                        false => Served::Next,
+                    })
+                }),
             })
-        }),
+        }
     };
+    if matches!(ending, Ok(Served::Stopped)) {
+        emit("lsmdp serve robot: stopping\n")?;
+    }
     hosted.finish(&orders);
     ending
 }
 
 impl Hosted<'_> {
+    /// Waits until the relay has taken a run's offer: false on Ctrl-C or SIGTERM.
+    fn wait_for_offer(&mut self) -> anyhow::Result<bool> {
+        let taken = self.dir.join("offer.json");
+        while !taken.exists() {
+            if !self.bus.wait(Duration::from_millis(200)) {
+                return Ok(false);
+            }
+            if let Some(status) = self.relay.exited()? {
+                let log = self.dir.join("relay.log");
+                return Err(crate::cli::Failed(format!(
+                    "the relay {}: {}; see {}",
+                    describe(status),
+                    supervisor::last_log_line(&log),
+                    log.display()
+                ))
+                .into());
+            }
+        }
+        Ok(true)
+    }
+
     /// Starts the offer's solver and robots, then keeps them until the run ends.
     fn run(&mut self, hello: &bus_schemas::Sub<bus_schemas::Hello>) -> anyhow::Result<Served> {
         let path = self.dir.join("offer.json");
@@ -378,20 +419,16 @@ impl Hosted<'_> {
     /// the run gone), restarting them as their policies say.
     fn keep(&mut self) -> anyhow::Result<Served> {
         let orders = self.bus.command_publisher()?;
+        let commands = self.bus.command_subscriber()?;
+        let mut stopped = false;
         loop {
             if !self.bus.wait(Duration::from_millis(200)) {
-                emit("lsmdp serve robot: stopping\n")?;
                 return Ok(Served::Stopped);
             }
-            if let Some(status) = self
-                .relay
-                .child
-                .as_mut()
-                .map(std::process::Child::try_wait)
-                .transpose()?
-                .flatten()
-            {
-                self.relay.child = None;
+            while let Some(c) = commands.receive()? {
+                stopped |= c.command == BusCommand::STOP && c.token == self.token;
+            }
+            if let Some(status) = self.relay.exited()? {
                 let how = match status.success() {
                     true => "is over".to_string(),
                     false => format!("ended: the relay {}; see relay.log", describe(status)),
@@ -411,18 +448,17 @@ impl Hosted<'_> {
                 Ok(())
             };
             for m in self.solver.iter_mut().chain(self.robots.iter_mut()) {
-                let Some(status) = m
-                    .child
-                    .as_mut()
-                    .map(std::process::Child::try_wait)
-                    .transpose()?
-                    .flatten()
-                else {
-                    continue;
-                };
-                m.child = None;
+                let Some(status) = m.exited()? else { continue };
                 if status.success() {
-                    continue; // the run's stop came
+                    if !stopped {
+                        // Left before the end (a signal asked it to): the world stops waiting for it.
+                        emit(&format!(
+                            "lsmdp serve robot: {} left before the run's end\n",
+                            m.spec.name
+                        ))?;
+                        gone(m)?;
+                    }
+                    continue;
                 }
                 emit(&format!("lsmdp serve robot: {} {}\n", m.spec.name, describe(status)))?;
                 self.bus.cleanup_dead_nodes();

@@ -98,10 +98,16 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         [(args.yellow, args.yellow_plan), (args.red, args.red_plan)].map(|(kind, plan)| RobotChoice { kind, plan });
     let mut file = LaunchFile::standard(episode, args.planner, args.prune, args.deadline_ms, robots)
         .with_remote_solvers(&args.solver);
-    for (robot, endpoint) in &args.robot_host {
+    for (i, (robot, endpoint)) in args.robot_host.iter().enumerate() {
+        if args.robot_host[..i].iter().any(|(r, _)| r == robot) {
+            anyhow::bail!("--robot-host places robot {robot} twice");
+        }
         file = file.with_robot_host(*robot, endpoint);
     }
     file.zenoh_config = args.zenoh_config;
+    // Flags, not a file: their mistakes are said as such.
+    file.check()
+        .map_err(|e| anyhow::anyhow!("{}", e.replace("zenoh_config", "--zenoh-config")))?;
     args.output.run(&file)
 }
 

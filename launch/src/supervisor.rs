@@ -33,6 +33,17 @@ pub(crate) struct Managed {
     pub restarts: u32,
 }
 
+impl Managed {
+    /// Its exit status, once it has exited (it is then no longer running).
+    pub fn exited(&mut self) -> std::io::Result<Option<ExitStatus>> {
+        let status = self.child.as_mut().map(Child::try_wait).transpose()?.flatten();
+        if status.is_some() {
+            self.child = None;
+        }
+        Ok(status)
+    }
+}
+
 /// How a run ended.
 #[derive(Debug, PartialEq, Eq)]
 pub enum Ending {
@@ -45,6 +56,8 @@ pub enum Ending {
 /// What the supervisor listens to.
 struct Ears {
     hello: Sub<Hello>,
+    /// The run's commands: a robot host's word that it gave up on a robot.
+    commands: Sub<BusCommand>,
     /// The bridge's reports of remote solver hosts.
     hosts: Sub<HostReport>,
     states: Sub<WorldState>,
@@ -84,6 +97,9 @@ pub fn fresh_prefix() -> String {
 /// a fresh one), showing `watch` what passes.
 pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn Watch) -> anyhow::Result<Ending> {
     file.check().map_err(|e| anyhow!("launch file: {e}"))?;
+    if let Some(config) = file.zenoh_config.as_deref().filter(|c| !c.is_file()) {
+        bail!("{}: no such Zenoh configuration file", config.display());
+    }
     let episode = file.episode.resolve().map_err(|e| anyhow!("{e}"))?;
     // A bad plan file is bad input: refused before anything starts.
     for plan in file.processes.iter().filter_map(|p| p.plan.as_deref()) {
@@ -109,6 +125,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     }
     let ears = Ears {
         hello: bus.hello_subscriber()?,
+        commands: bus.command_subscriber()?,
         hosts: bus.host_report_subscriber()?,
         states: bus.world_state_subscriber()?,
         telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
@@ -179,7 +196,17 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
 /// and robots on other hosts one relay to all of theirs.
 fn local_processes(file: &LaunchFile) -> Vec<ProcessSpec> {
     let hosts = file.solver_hosts();
-    let mut specs: Vec<ProcessSpec> = file.processes.iter().filter(|p| p.host.is_none()).cloned().collect();
+    // With every robot on a robot host, no robot here asks a solver.
+    let robots_here = file
+        .processes
+        .iter()
+        .any(|p| p.robot_played().is_some() && p.host.is_none());
+    let mut specs: Vec<ProcessSpec> = file
+        .processes
+        .iter()
+        .filter(|p| p.host.is_none() && (robots_here || p.kind != Kind::Solver))
+        .cloned()
+        .collect();
     if !file.robot_hosts().is_empty() {
         specs.push(ProcessSpec::new("relay", Kind::Relay, None, Restart::OnFailure));
     }
@@ -187,6 +214,7 @@ fn local_processes(file: &LaunchFile) -> Vec<ProcessSpec> {
         .processes
         .iter()
         .find(|p| p.kind == Kind::Solver && p.host.is_some())
+        .filter(|_| robots_here)
     {
         specs.push(ProcessSpec {
             name: "bridge".into(),
@@ -249,9 +277,10 @@ fn supervise(
         spawn(m, bin_dir, out, commands.token)?;
         wait_ready(bus, ears, m, out)?;
     }
-    await_remote_robots(bus, ears, managed, out, remote)?;
+    await_remote_robots(console, bus, ears, managed, out, remote)?;
     commands.send(BusCommand::START)?;
     let mut progress = Progress::default();
+    let mut stayed = [false; 2];
     loop {
         if !bus.wait(bus_schemas::FALLBACK_POLL) {
             console.say("lsmdp run: interrupted; stopping every process\n")?;
@@ -259,11 +288,23 @@ fn supervise(
         }
         progress.take_in(ears, console, watch)?;
         report_hosts(&ears.hosts, console)?;
+        while let Some(c) = ears.commands.receive()? {
+            let robot = [BusCommand::GONE_0, BusCommand::GONE_1]
+                .iter()
+                .position(|&g| g == c.command);
+            if let Some(r) = remote
+                .iter()
+                .find(|r| c.token == commands.token && Some(usize::from(r.robot)) == robot)
+                && !std::mem::replace(&mut stayed[usize::from(r.robot)], true)
+            {
+                console.say(&format!(
+                    "lsmdp run: {} stays for the rest of the episode (see its robot host's log)\n",
+                    r.name
+                ))?;
+            }
+        }
         for m in managed.iter_mut() {
-            let Some(status) = m.child.as_mut().map(Child::try_wait).transpose()?.flatten() else {
-                continue;
-            };
-            m.child = None;
+            let Some(status) = m.exited()? else { continue };
             if status.success() {
                 // Robots and the solver end by themselves when the episode does.
                 if m.spec.kind == Kind::World {
@@ -318,8 +359,11 @@ fn supervise(
 }
 
 /// Waits for the hellos of the robots on robot hosts, which come through
-/// the relay (the last process started) once their hosts have started them.
+/// the relay (the last process started) once their hosts have started
+/// them; says what the relay finds meanwhile, and fails at once when a
+/// robot host is refused or goes before its robots are ready.
 fn await_remote_robots(
+    console: &mut Console,
     bus: &Bus,
     ears: &Ears,
     managed: &mut [Managed],
@@ -353,21 +397,48 @@ fn await_remote_robots(
         .child
         .as_mut()
         .ok_or_else(|| anyhow!("the relay was not started"))?;
-    await_hellos(bus, &ears.hello, child, &awaited, Some(READY_TIMEOUT))
+    let mut heard = || -> anyhow::Result<()> {
+        let events = report_hosts(&ears.hosts, console)?;
+        if events
+            .iter()
+            .any(|e| [HostReport::ROBOTS_LOST, HostReport::ROBOTS_REFUSED].contains(e))
+        {
+            bail!(
+                "a robot host went or was refused before its robots were ready; see {} (and that host's own output)",
+                log.display()
+            );
+        }
+        Ok(())
+    };
+    await_hellos(bus, &ears.hello, child, &awaited, READY_TIMEOUT, &mut heard)
 }
 
-/// Says what the bridges found of the remote solver and robot hosts: this
-/// launcher cannot restart them, only report them.
-fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> anyhow::Result<()> {
+/// Says what the bridges found of the remote solver and robot hosts (this
+/// launcher cannot restart them, only report them); the events it said.
+fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> anyhow::Result<Vec<u32>> {
+    let mut events = Vec::new();
     while let Some(r) = reports.receive()? {
+        events.push(r.event);
+        let robots = match r.clients {
+            1 => "1 robot".to_string(),
+            n => format!("{n} robots"),
+        };
         let line = match r.event {
-            HostReport::ROBOTS_JOINED => format!("robot host {} runs {} of this run's robots", r.name(), r.clients),
+            HostReport::ROBOTS_JOINED => format!("robot host {} runs {robots} of this run", r.name()),
             HostReport::ROBOTS_LOST => format!(
-                "robot host {} is gone (it runs on another host: this launcher cannot restart it); its {} robots stay for the rest of the episode",
-                r.name(),
-                r.clients
+                "robot host {} is gone (it runs on another host: this launcher cannot restart it)",
+                r.name()
             ),
             HostReport::ROBOTS_REFUSED => format!("robot host {} refused (see relay.log)", r.name()),
+            HostReport::ROBOTS_BUSY => format!(
+                "robot host {} serves another run, or this run's robots offered at another endpoint; the robots offered there wait for it (a robot host serves one run at a time: name each by one endpoint; see relay.log)",
+                r.name()
+            ),
+            HostReport::ROBOTS_WAITING => format!(
+                "no robot host answers at {} yet (is `lsmdp serve robot --listen {}` running there?); still trying",
+                r.name(),
+                r.name()
+            ),
             HostReport::JOINED => format!("solver host {} serves this run", r.name()),
             HostReport::LOST => format!(
                 "solver host {} is gone (it runs on another host: this launcher cannot restart it); the batches of its {} robots go to another host once one is up",
@@ -379,7 +450,7 @@ fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> anyhow::Res
         };
         console.say(&format!("lsmdp run: {line}\n"))?;
     }
-    Ok(())
+    Ok(events)
 }
 
 /// The launcher's commands to its run, carrying the run's token: the
@@ -537,7 +608,7 @@ fn log_path(out: &Path, spec: &ProcessSpec) -> PathBuf {
 }
 
 /// The last line a process wrote to its log: usually why it stopped.
-fn last_log_line(log: &Path) -> String {
+pub(crate) fn last_log_line(log: &Path) -> String {
     let text = std::fs::read_to_string(log).unwrap_or_default();
     text.lines().last().unwrap_or("").to_string()
 }
@@ -623,29 +694,40 @@ pub(crate) struct Starting<'a> {
 /// another schema, one that exits first, and one that takes longer than
 /// [`READY_TIMEOUT`]: how every launcher waits for what it starts.
 pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &Starting) -> anyhow::Result<()> {
-    await_hellos(bus, hello, child, std::slice::from_ref(starting), Some(READY_TIMEOUT))
+    let nothing = &mut || Ok(());
+    await_hellos(
+        bus,
+        hello,
+        child,
+        std::slice::from_ref(starting),
+        READY_TIMEOUT,
+        nothing,
+    )
 }
 
 /// Waits for the hellos of every one of `awaited`, in any order, all
 /// started by `child` (itself, or on other hosts through it), within
-/// `timeout` (none: as long as it takes), refusing as [`await_hello`] does.
-/// Errors name the first still awaited.
+/// `timeout`, refusing as [`await_hello`] does; `heard` looks at whatever
+/// else comes meanwhile, and may end the wait with an error. Errors name
+/// the first still awaited.
 pub(crate) fn await_hellos(
     bus: &Bus,
     hello: &Sub<Hello>,
     child: &mut Child,
     awaited: &[Starting],
-    timeout: Option<Duration>,
+    timeout: Duration,
+    heard: &mut dyn FnMut() -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let mut waiting: Vec<&Starting> = awaited.iter().collect();
     let started = Instant::now();
     while let Some(&&Starting { name, log, .. }) = waiting.first() {
-        if timeout.is_some_and(|t| started.elapsed() >= t) {
+        if started.elapsed() >= timeout {
             let _ = child.kill();
-            bail!(
-                "{name} did not say it was ready within {} s",
-                timeout.unwrap_or_default().as_secs()
-            );
+            bail!("{name} did not say it was ready within {} s", timeout.as_secs());
+        }
+        if let Err(e) = heard() {
+            let _ = child.kill();
+            return Err(e);
         }
         while let Some(h) = hello.receive()? {
             let Some(i) = waiting.iter().position(|s| {

@@ -94,8 +94,8 @@ pub struct Watcher {
     pub bus: Bus,
     hello: Sub<Hello>,
     states: Sub<WorldState>,
-    /// The latest tick seen.
-    pub tick: u32,
+    /// The latest tick whose state was seen.
+    pub tick: Option<u32>,
 }
 
 impl Watcher {
@@ -106,16 +106,16 @@ impl Watcher {
             hello: bus.hello_subscriber().unwrap(),
             states: bus.world_state_subscriber().unwrap(),
             bus,
-            tick: 0,
+            tick: None,
         }
     }
 
-    /// Waits until the world has reached `tick`; panics after `timeout`.
+    /// Waits until the world has published the state of `tick`; panics after `timeout`.
     pub fn until_tick(&mut self, tick: u32, timeout: Duration) {
         let started = Instant::now();
-        while self.tick < tick {
+        while self.tick.is_none_or(|t| t < tick) {
             while let Some(s) = self.states.receive().unwrap() {
-                self.tick = self.tick.max(s.tick);
+                self.tick = Some(self.tick.map_or(s.tick, |t| t.max(s.tick)));
             }
             assert!(started.elapsed() < timeout, "the world did not reach tick {tick}");
             std::thread::sleep(Duration::from_millis(5));

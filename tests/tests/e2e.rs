@@ -148,7 +148,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
     let rogue_client = watcher.bus.solve_client().unwrap();
     watcher.until_tick(2, LONG);
     let rogue = watcher.bus.action_publisher(0).unwrap();
-    let tick = watcher.tick;
+    let tick = watcher.tick.expect("tick 2 was seen");
     let bad = [
         ActionMsg {
             schema: SCHEMA_VERSION,

@@ -115,6 +115,75 @@ impl Drop for SolverHost {
     }
 }
 
+/// When a fault lands: a random tick of a range, then a random number of ms.
+struct Moment {
+    ticks: std::ops::Range<u64>,
+    ms: std::ops::Range<u64>,
+}
+
+/// A tick of the tiny world's 40 (about 0.1 s each), early enough to leave
+/// ticks after it.
+const SOME_TICK: Moment = Moment {
+    ticks: 1..34,
+    ms: 0..30,
+};
+
+/// Within the small world's first tick at levels 1,1 (about 2 s: its
+/// tables are solved; the ticks after it take a few ms, quicker than the
+/// test sees them).
+const IN_THE_FIRST_TICK: Moment = Moment {
+    ticks: 0..1,
+    ms: 0..1500,
+};
+
+impl Moment {
+    /// Waits for a moment drawn from `moments`; the tick it is in.
+    fn reach(&self, moments: &mut Moments, watcher: &mut Watcher) -> u32 {
+        let at = moments.pick(self.ticks.clone()) as u32;
+        watcher.until_tick(at, LONG);
+        std::thread::sleep(Duration::from_millis(moments.pick(self.ms.clone())));
+        at
+    }
+}
+
+/// Kills a host of `run` on `layout` (`crash`) at a moment drawn from
+/// `moments`; the episode must complete and the launcher report `host`
+/// ("solver host first") gone. The run's folder, and the tick the host died in.
+fn lose_a_host(
+    run: StartedRun,
+    moment: &Moment,
+    moments: &mut Moments,
+    layout: &str,
+    host: &str,
+    crash: impl FnOnce(),
+) -> (PathBuf, u32) {
+    let StartedRun {
+        out,
+        mut watcher,
+        child,
+        ..
+    } = run;
+    let world = watcher.pid_of(Role::World, 0, LONG);
+    let at = moment.reach(moments, &mut watcher);
+    eprintln!("{layout}: the {host} dies at tick {at}");
+    mid_tick(world, crash);
+    let printed = finish_ok(child, &format!("{layout}, the {host} killed at tick {at}"));
+    assert!(
+        printed.contains(host) && printed.contains("is gone"),
+        "the launcher reports the {host} gone: {printed}"
+    );
+    (out, at)
+}
+
+/// Does `fault` with the world held still (SIGSTOP, then SIGCONT 100 ms
+/// after), so that the tick it lands in cannot end first.
+fn mid_tick(world: u32, fault: impl FnOnce()) {
+    kill(world, "-STOP");
+    fault();
+    std::thread::sleep(Duration::from_millis(100));
+    kill(world, "-CONT");
+}
+
 /// `lsmdp ARGS` in the repository root, run under `wrapper` when it is not empty.
 fn wrapped(wrapper: &[&str], args: &[&str]) -> Command {
     if wrapper.is_empty() {
@@ -191,10 +260,10 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
     let mut moments = Moments::new();
     // The small world at levels 1,1: its level-2 robot would take most of a
     // minute to rebuild its tables in a debug build.
-    for (layout, levels, ticks) in [
-        (TINY, "2,1", 40),
-        (TINY, "2,1", 40),
-        ("scenarios/layouts/small.toml", "1,1", 10),
+    for (layout, levels, ticks, moment) in [
+        (TINY, "2,1", 40, SOME_TICK),
+        (TINY, "2,1", 40, SOME_TICK),
+        ("scenarios/layouts/small.toml", "1,1", 10, IN_THE_FIRST_TICK),
     ] {
         let dir = scratch("failover");
         let first = SolverHost::start(&dir, "first", layout);
@@ -202,22 +271,9 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
         let ticks_text = ticks.to_string();
         let episode = ["--layout", layout, "--ticks", &ticks_text, "--levels", levels];
         let run = start_run_with_solvers(&dir, &[&first.endpoint, &second.endpoint], &episode);
-        let StartedRun {
-            out,
-            mut watcher,
-            child,
-            ..
-        } = run;
-        let at = moments.pick(1..ticks as u64 - 2) as u32;
-        watcher.until_tick(at, LONG);
-        std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
-        eprintln!("{layout}: the first host dies at tick {at}");
-        first.crash();
-        let printed = finish_ok(child, &format!("{layout}, host killed at tick {at}"));
-        assert!(
-            printed.contains("solver host first") && printed.contains("is gone"),
-            "the launcher reports the lost host: {printed}"
-        );
+        let (out, at) = lose_a_host(run, &moment, &mut moments, layout, "solver host first", || {
+            first.crash()
+        });
         assert_same_as_play(
             &dir,
             &out,
@@ -612,7 +668,10 @@ fn a_robot_killed_on_its_robot_host_is_restarted_there() {
 #[test]
 fn a_robot_host_that_dies_mid_episode_is_reported_and_its_robot_stays() {
     let mut moments = Moments::new();
-    for (layout, levels, length) in [(TINY, "2,1", 40), ("scenarios/layouts/small.toml", "1,1", 10)] {
+    for (layout, levels, length, moment) in [
+        (TINY, "2,1", 40, SOME_TICK),
+        ("scenarios/layouts/small.toml", "1,1", 10, IN_THE_FIRST_TICK),
+    ] {
         let dir = scratch("robot_host_dies");
         let host = RobotHost::start(&dir, "doomed");
         let placed = format!("1={}", host.endpoint);
@@ -620,22 +679,8 @@ fn a_robot_host_that_dies_mid_episode_is_reported_and_its_robot_stays() {
         let episode = ["--layout", layout, "--ticks", &ticks_text, "--levels", levels];
         let mut args = episode.to_vec();
         args.extend(["--robot-host", &placed]);
-        let StartedRun {
-            out,
-            mut watcher,
-            child,
-            ..
-        } = start_run("robot_host_dies_run", &args);
-        let at = moments.pick(1..length as u64 - 3) as u32;
-        watcher.until_tick(at, LONG);
-        std::thread::sleep(Duration::from_millis(moments.pick(0..30)));
-        eprintln!("{layout}: the robot host dies at tick {at}");
-        host.crash();
-        let printed = finish_ok(child, &format!("{layout}, robot host killed at tick {at}"));
-        assert!(
-            printed.contains("robot host doomed") && printed.contains("is gone"),
-            "the launcher reports the lost robot host: {printed}"
-        );
+        let run = start_run("robot_host_dies_run", &args);
+        let (out, at) = lose_a_host(run, &moment, &mut moments, layout, "robot host doomed", || host.crash());
         // Red stays from the tick after it went; before, the record is play's.
         let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
         let recorded = ticks(&record);

@@ -435,14 +435,21 @@ fn the_live_viewer_in_a_real_browser_follows_a_run() {
 #[test]
 fn topic_echo_prints_a_live_runs_states_in_order() {
     let mut run = start_run("echo", &["--ticks", "12"]);
+    let world = run
+        .watcher
+        .pid_of(bus_schemas::Role::World, 0, Duration::from_secs(120));
     run.watcher.until_tick(1, Duration::from_secs(120));
+    // Held still while the tools that list it look (the tiny world's ticks
+    // are quicker than a busy machine's `lsmdp runs`), then let go.
+    kill(world, "-STOP");
     let list = lsmdp(&["topic", "list", &run.prefix]);
+    let runs = lsmdp(&["runs"]);
+    kill(world, "-CONT"); // before any assertion: a stopped world would outlive the test
     let listed = String::from_utf8_lossy(&list.stdout);
     assert!(list.status.success(), "{}", String::from_utf8_lossy(&list.stderr));
     for service in ["lsmdp/world/state", "lsmdp/solver/solve", "lsmdp/agent/telemetry/0"] {
         assert!(listed.contains(service), "topic list lacks {service}:\n{listed}");
     }
-    let runs = lsmdp(&["runs"]);
     let runs = String::from_utf8_lossy(&runs.stdout);
     let ours = runs
         .lines()
