@@ -34,7 +34,7 @@ pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Pa
         ("connect/exit_on_failure", "false".into()),
         (
             "connect/retry",
-            "{period_init_ms: 250, period_max_ms: 2000, period_increase_factor: 2}".into(),
+            "{period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2}".into(),
         ),
     ];
     for (key, value) in settings {

@@ -610,7 +610,7 @@ fn log_path(out: &Path, spec: &ProcessSpec) -> PathBuf {
 /// The last line a process wrote to its log: usually why it stopped.
 pub(crate) fn last_log_line(log: &Path) -> String {
     let text = std::fs::read_to_string(log).unwrap_or_default();
-    text.lines().last().unwrap_or("").to_string()
+    text.lines().last().unwrap_or("(its log is empty)").to_string()
 }
 
 /// The command line of a process a launcher starts: `exe` (which must be
@@ -695,21 +695,26 @@ pub(crate) struct Starting<'a> {
 /// [`READY_TIMEOUT`]: how every launcher waits for what it starts.
 pub(crate) fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &Starting) -> anyhow::Result<()> {
     let nothing = &mut || Ok(());
-    await_hellos(
+    let ready = await_hellos(
         bus,
         hello,
         child,
         std::slice::from_ref(starting),
         READY_TIMEOUT,
         nothing,
-    )
+    );
+    if ready.is_err() {
+        let _ = child.kill(); // not ready: not kept
+    }
+    ready
 }
 
 /// Waits for the hellos of every one of `awaited`, in any order, all
 /// started by `child` (itself, or on other hosts through it), within
 /// `timeout`, refusing as [`await_hello`] does; `heard` looks at whatever
 /// else comes meanwhile, and may end the wait with an error. Errors name
-/// the first still awaited.
+/// the first still awaited; `child` is left running (a relay carries the
+/// launcher's stop to its robot hosts).
 pub(crate) fn await_hellos(
     bus: &Bus,
     hello: &Sub<Hello>,
@@ -722,13 +727,9 @@ pub(crate) fn await_hellos(
     let started = Instant::now();
     while let Some(&&Starting { name, log, .. }) = waiting.first() {
         if started.elapsed() >= timeout {
-            let _ = child.kill();
             bail!("{name} did not say it was ready within {} s", timeout.as_secs());
         }
-        if let Err(e) = heard() {
-            let _ = child.kill();
-            return Err(e);
-        }
+        heard()?;
         while let Some(h) = hello.receive()? {
             let Some(i) = waiting.iter().position(|s| {
                 h.magic == HELLO_MAGIC
@@ -738,7 +739,6 @@ pub(crate) fn await_hellos(
                 continue;
             };
             if let Some(refusal) = check_schema(&format!("{} (pid {})", waiting[i].name, h.pid), h.schema) {
-                let _ = child.kill();
                 bail!("{refusal}; refusing to run it");
             }
             waiting.remove(i);
@@ -758,7 +758,6 @@ pub(crate) fn await_hellos(
             }
         }
         if !bus.wait(bus_schemas::FALLBACK_POLL) {
-            let _ = child.kill();
             bail!("interrupted while starting {name}");
         }
     }

@@ -60,8 +60,9 @@ impl Reached {
 /// launcher's STOP to reach the robot hosts (Ctrl-C reaches both at once).
 const SIGNAL_GRACE: Duration = Duration::from_secs(3);
 
-/// How long a robot host may be silent before the launcher hears that none answers.
-const SILENCE: Duration = Duration::from_secs(5);
+/// How long a robot host may be silent before the launcher hears that none
+/// answers (one between runs starts its next relay within a second or two).
+const SILENCE: Duration = Duration::from_secs(10);
 
 /// The launcher's relay: carries the run on bus `options.prefix` to the
 /// robot hosts of `offers`, until STOP (carried to them first), a signal
@@ -134,6 +135,7 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
             busy: HashSet::new(),
         });
     }
+    let sessions: HashSet<String> = reached.iter().map(|r| r.zid.clone()).collect();
     let _hello = bus.say_hello(Role::Bridge, 0)?;
     let report = |event: u32, name: &str, robots: usize| {
         let _ = bus.send(
@@ -150,8 +152,10 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
         }
         if let Some(since) = signalled {
             if since.elapsed() > SIGNAL_GRACE {
-                eprintln!("lsmdp-bridge: terminated");
-                return Ok(());
+                // Not the run's end: a launcher that lives restarts its relay.
+                return Err(Failure::Error(
+                    "terminated by a signal, and no stop came from the launcher".into(),
+                ));
             }
             std::thread::sleep(Duration::from_millis(20));
         }
@@ -191,14 +195,17 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                         }
                         continue;
                     }
-                    if offerer != r.zid {
-                        // Another session's offer, taken by the host this one reaches too.
+                    // Served for an offer of another of this relay's sessions: the
+                    // host this one reaches too (a relay restarted finds its
+                    // predecessor's offer served, which is its own).
+                    if offerer != r.zid && sessions.contains(&offerer) {
+                        // It serves one offer, so these robots would never start.
                         if alive && r.served_by.is_none() && r.busy.insert(offerer) {
                             let name = format!("{} at {}", r.describe(&zid), r.offer.endpoint);
                             eprintln!(
-                                "lsmdp-bridge: robot host {name} took this run's robots offered at another endpoint (name each robot host by one endpoint)"
+                                "lsmdp-bridge: refused robot host {name}: it took this run's robots offered at another endpoint (name each robot host by one endpoint)"
                             );
-                            report(HostReport::ROBOTS_BUSY, &name, r.offer.robots.len());
+                            report(HostReport::ROBOTS_REFUSED, &name, r.offer.robots.len());
                         }
                         continue;
                     }
