@@ -12,13 +12,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, anyhow};
-use bus_schemas::{Bus, Command as BusCommand, Role};
+use anyhow::Context;
+use bus_schemas::{Bus, Command as BusCommand};
 use serde::{Deserialize, Serialize};
 
 use crate::cli::emit;
 use crate::launch_file::{Kind, LaunchFile, ProcessSpec, Restart};
-use crate::supervisor::{self, Managed, STOP_GRACE, Starting, describe, fresh_prefix, reap};
+use crate::supervisor::{self, Managed, STOP_GRACE, describe, fresh_prefix, reap};
 
 /// What a run offers one robot host: all it needs to run its robots.
 #[derive(Debug, Serialize, Deserialize)]
@@ -266,27 +266,14 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         bus: &bus,
         dir: dir.clone(),
         bin_dir,
-        relay: managed(process("relay", Kind::Relay, None, Restart::Never, 0), relay_args),
+        relay: Managed::new(process("relay", Kind::Relay, None, Restart::Never, 0), relay_args),
         solver: None,
         robots: Vec::new(),
         token: 0,
         zenoh_config: args.zenoh_config.clone(),
     };
-    supervisor::spawn(&mut hosted.relay, bin_dir, &dir, 0)?;
-    let relay_log = dir.join("relay.log");
-    let waited = Starting {
-        name: "the relay",
-        role: Role::Bridge,
-        robot: 0,
-        log: Some(&relay_log),
-    };
-    let child = hosted
-        .relay
-        .child
-        .as_mut()
-        .ok_or_else(|| anyhow!("the relay was not started"))?;
     // It says hello once it listens.
-    let ending = match supervisor::await_hello(&bus, &hello, child, &waited) {
+    let ending = match hosted.relay.start(bin_dir, &dir, 0, &bus, &hello) {
         Err(_) if bus_schemas::termination_requested() => Ok(Served::Stopped),
         Err(e) => Err(e),
         Ok(()) => {
@@ -380,34 +367,13 @@ impl Hosted<'_> {
             host,
             ..process("solver", Kind::Solver, None, Restart::OnFailure, 3)
         };
-        let solver = self.solver.insert(managed(solver, solver_args));
-        supervisor::spawn(solver, self.bin_dir, &self.dir, self.token)?;
-        let log = self.dir.join("solver.log");
-        let child = solver
-            .child
-            .as_mut()
-            .ok_or_else(|| anyhow!("the solver was not started"))?;
-        let starting = Starting {
-            name: "the solver",
-            role: Role::Solver,
-            robot: 0,
-            log: Some(&log),
-        };
-        supervisor::await_hello(self.bus, hello, child, &starting)?;
+        let solver = self.solver.insert(Managed::new(solver, solver_args));
+        solver.start(self.bin_dir, &self.dir, self.token, self.bus, hello)?;
         for r in &offer.robots {
             let spec = process(&r.name, r.kind, Some(r.robot), r.restart, r.max_restarts);
             let args = [vec!["--prefix".into(), prefix.clone()], here(&r.args)].concat();
-            let mut m = managed(spec, args);
-            supervisor::spawn(&mut m, self.bin_dir, &self.dir, self.token)?;
-            let log = self.dir.join(format!("{}.log", r.name));
-            let starting = Starting {
-                name: &r.name,
-                role: Role::Agent,
-                robot: u32::from(r.robot),
-                log: Some(&log),
-            };
-            let child = m.child.as_mut().ok_or_else(|| anyhow!("{} was not started", r.name))?;
-            let ready = supervisor::await_hello(self.bus, hello, child, &starting);
+            let mut m = Managed::new(spec, args);
+            let ready = m.start(self.bin_dir, &self.dir, self.token, self.bus, hello);
             self.robots.push(m);
             ready?;
         }
@@ -510,16 +476,6 @@ impl Hosted<'_> {
             }
         }
         self.bus.cleanup_dead_nodes();
-    }
-}
-
-/// A process of a robot host's run, not yet started.
-fn managed(spec: ProcessSpec, args: Vec<String>) -> Managed {
-    Managed {
-        spec,
-        args,
-        child: None,
-        restarts: 0,
     }
 }
 

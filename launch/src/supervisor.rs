@@ -34,6 +34,30 @@ pub(crate) struct Managed {
 }
 
 impl Managed {
+    /// `spec`, to be started with `args`.
+    pub fn new(spec: ProcessSpec, args: Vec<String>) -> Managed {
+        Managed {
+            spec,
+            args,
+            child: None,
+            restarts: 0,
+        }
+    }
+
+    /// Starts it from `bin_dir`, its log in `out`, and waits for its hello
+    /// on `hello` (one that is not ready is killed).
+    pub fn start(
+        &mut self,
+        bin_dir: &Path,
+        out: &Path,
+        token: u64,
+        bus: &Bus,
+        hello: &Sub<Hello>,
+    ) -> anyhow::Result<()> {
+        spawn(self, bin_dir, out, token)?;
+        wait_ready(bus, hello, self, out)
+    }
+
     /// Its exit status, once it has exited (it is then no longer running).
     pub fn exited(&mut self) -> std::io::Result<Option<ExitStatus>> {
         let status = self.child.as_mut().map(Child::try_wait).transpose()?.flatten();
@@ -142,18 +166,16 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     })?;
     let mut managed: Vec<Managed> = local_processes(file)
         .iter()
-        .map(|spec| Managed {
-            args: match spec.kind {
+        .map(|spec| {
+            let args = match spec.kind {
                 Kind::Relay => [
                     crate::robot_host::relay_arguments(&prefix, &offers),
                     zenoh_config_flag(file.zenoh_config.as_deref()),
                 ]
                 .concat(),
                 _ => arguments(file, spec, &prefix, out, &episode, &parameters),
-            },
-            spec: spec.clone(),
-            child: None,
-            restarts: 0,
+            };
+            Managed::new(spec.clone(), args)
         })
         .collect();
     // Solver, then world, then robots, then the relay that offers the others
@@ -274,8 +296,7 @@ fn supervise(
         .unwrap_or_default();
     let bin_dir = bin_dir.as_path();
     for m in managed.iter_mut() {
-        spawn(m, bin_dir, out, commands.token)?;
-        wait_ready(bus, ears, m, out)?;
+        m.start(bin_dir, out, commands.token, bus, &ears.hello)?;
     }
     await_remote_robots(console, bus, ears, managed, out, remote)?;
     commands.send(BusCommand::START)?;
@@ -659,7 +680,7 @@ pub(crate) fn spawn(m: &mut Managed, bin_dir: &Path, out: &Path, token: u64) -> 
 }
 
 /// Waits for `m`'s hello, refusing one from another schema.
-fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Result<()> {
+fn wait_ready(bus: &Bus, hello: &Sub<Hello>, m: &mut Managed, out: &Path) -> anyhow::Result<()> {
     let role = match m.spec.kind {
         Kind::Solver => Role::Solver,
         Kind::Relay => Role::Bridge,
@@ -676,7 +697,7 @@ fn wait_ready(bus: &Bus, ears: &Ears, m: &mut Managed, out: &Path) -> anyhow::Re
         robot: u32::from(m.spec.robot.unwrap_or(0)),
         log: Some(&log_path(out, &m.spec)),
     };
-    await_hello(bus, &ears.hello, child, &starting)
+    await_hello(bus, hello, child, &starting)
 }
 
 /// A process a launcher has started and waits for.
