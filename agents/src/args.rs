@@ -28,7 +28,7 @@ pub struct PlannerArgs {
     /// Host memory the CPU backend may hold (tables, a batch's scratch, the layout's data), in MiB [default: what the machine has available].
     #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     pub memory_mib: Option<u64>,
-    /// Solved tables the solver keeps for warm starts and repeats, in MiB; the least recently used beyond it are dropped [default: 2048; bench scaling: half of the memory limit].
+    /// Solved tables the solver keeps for warm starts and repeats, in MiB; the least recently used beyond it are dropped [default: 2048; bench scaling: half of the memory limit; eval: half of what is available, at most 12 GiB].
     #[arg(long, value_name = "MIB", value_parser = solver::parse_mib)]
     pub cache_mib: Option<u64>,
 }

@@ -116,9 +116,10 @@ impl Command {
 pub struct WorldState {
     /// [`SCHEMA_VERSION`].
     pub schema: u32,
-    /// The tick about to be played (the horizon when `done`).
+    /// The tick about to be played (when `done`, the ticks played: an
+    /// episode may end before its horizon).
     pub tick: u32,
-    /// Ticks in the episode.
+    /// Ticks in the episode at most.
     pub horizon: u32,
     /// `x0,y0,x1,y1,xw,yw,xl,yl`.
     pub state: [u8; 8],

@@ -133,6 +133,7 @@ impl Assembler {
             clash,
             beliefs,
             solves,
+            end: None,
         });
     }
 }

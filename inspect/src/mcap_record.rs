@@ -43,7 +43,9 @@ fn schema(topic: &str) -> Value {
             "actions": pair(json!({"type": "integer", "description": "0 stay, 1 up, 2 down, 3 left, 4 right"})),
             "action_names": pair(json!({"type": "string"})),
             "defaulted": pair(json!({"type": "boolean"})),
-            "clash": {"type": "boolean"}, "next_state": state}),
+            "clash": {"type": "boolean"}, "next_state": state,
+            "end": {"type": ["string", "null"], "enum": ["goals_done", "settled", "max_ticks", null],
+                "description": "on the episode's last tick, why it ended there"}}),
         "/yellow/belief" | "/red/belief" => json!({"tick": tick, "belief": {"type": ["object", "null"],
             "properties": {"goals": probabilities,
                 "interactions": {"type": "object", "additionalProperties": probabilities},
@@ -62,7 +64,8 @@ fn message(topic: &str, tick: &Tick) -> Value {
         "/world/state" => json!({"tick": tick.tick, "state": tick.state}),
         "/world/action" => json!({"tick": tick.tick, "actions": tick.actions,
             "action_names": tick.actions.map(|a| world::Action::from_index(a).map_or("?", world::Action::name)),
-            "defaulted": tick.defaulted, "clash": tick.clash, "next_state": tick.next_state}),
+            "defaulted": tick.defaulted, "clash": tick.clash, "next_state": tick.next_state,
+            "end": tick.end}),
         "/yellow/belief" => json!({"tick": tick.tick, "belief": tick.beliefs[0]}),
         "/red/belief" => json!({"tick": tick.tick, "belief": tick.beliefs[1]}),
         _ => json!({"tick": tick.tick, "solves": tick.solves}),
@@ -178,5 +181,9 @@ fn assemble(tick: u32, topics: &BTreeMap<String, Value>) -> Result<Tick, String>
         clash: field(get("/world/action", "clash")?, "/world/action")?,
         beliefs,
         solves,
+        end: match get("/world/action", "end") {
+            Ok(end) => field(end, "/world/action")?,
+            Err(_) => None,
+        },
     })
 }

@@ -35,6 +35,7 @@ fn one_tick(name: &str, layout: Layout) -> Recording {
             goals: [vec![], vec![]],
             social: [vec![], vec![]],
             ticks: 1,
+            end_rule: world::EndRule::default(),
             seed: 0,
             parameters: Parameters {
                 gamma: 0.9,
@@ -56,6 +57,7 @@ fn one_tick(name: &str, layout: Layout) -> Recording {
             clash: true,
             beliefs: [Some(belief), None],
             solves: [Solves { asked: 3, cached: 1 }, Solves::default()],
+            end: Some(world::EndReason::MaxTicks),
         }],
         layout,
         cut_short: None,

@@ -42,9 +42,12 @@ pub(crate) struct RecognitionArgs {
     /// Video levels: Yellow at L, Red at max(0, L-1) [default: 2,3; --quick: 2].
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = world::episode::parse_level)]
     video_levels: Vec<u8>,
-    /// An episode ends when every goal of both robots was achieved once, or after this many ticks [default: 100; --quick: 30].
+    /// An episode ends when every goal of both robots was achieved once, when the state has not changed for --settle-ticks, or after this many ticks [default: 100; --quick: 30].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     max_steps: Option<u32>,
+    /// An episode ends once the state has not changed for K ticks, 0 for never.
+    #[arg(long, value_name = "K", default_value_t = world::end::DEFAULT_SETTLE_TICKS)]
+    settle_ticks: u32,
     /// Reuse the episodes recorded in this earlier output folder.
     #[arg(long, value_name = "DIR")]
     episodes: Option<PathBuf>,
@@ -196,6 +199,9 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
         (true, false) => vec![2, 3],
     };
     let mut planner = args.planner.clone();
+    if planner.cache_mib.is_none() {
+        planner.cache_mib = Some(eval_cache_mib(args.jobs));
+    }
     if args.jobs > 1 && planner.threads == 0 {
         planner.threads = 1;
     }
@@ -215,6 +221,10 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
         max_observer_level: args.max_observer_level,
         ip_variant: args.ip_variant,
         max_steps: args.max_steps.unwrap_or(if args.quick { 30 } else { 100 }),
+        end_rule: world::EndRule {
+            goals_done: true,
+            settle_ticks: args.settle_ticks,
+        },
         seed: args.seed,
         layout: layout_name.display().to_string(),
         beta: BETA,
@@ -385,6 +395,16 @@ fn dry_run(setup: &Setup, solvers: &experiment::SolverFactory) -> anyhow::Result
         p.lstm.epochs
     ))?;
     Ok(())
+}
+
+/// The table cache of each job's solver when `--cache-mib` is not given:
+/// the whole run shares one solver per job, and the tables of tick 0 (the
+/// same in every scenario with the same goal sets) and of episodes that
+/// begin alike are worth keeping from one scenario to the next, so half the
+/// memory available, split between the jobs, at most 12 GiB each.
+fn eval_cache_mib(jobs: u32) -> u64 {
+    let available = solver::cpu::available_memory().unwrap_or(4 << 30) >> 20;
+    (available / 2 / u64::from(jobs.max(1))).clamp(256, 12 << 10)
 }
 
 fn hms(seconds: f64) -> String {

@@ -9,8 +9,8 @@ use agents::play::{PlayedTick, play_tick};
 use agents::{Marginals, SocialRobot};
 use solver::Backend;
 use world::entity::ROBOT_NAMES;
-use world::record::{Header, RecordWriter, Tick};
-use world::{Episode, EpisodeArgs, Goal, InteractionKind};
+use world::record::{Header, RecordWriter, Solves, Tick};
+use world::{EndWatch, Episode, EpisodeArgs, Goal, InteractionKind};
 
 use crate::cli::{emit, local_solver};
 
@@ -45,7 +45,7 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let mut record = RecordWriter::create(&jsonl, &header)
         .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
     emit(&format!(
-        "{} on {}x{} ({}), levels {},{}, {} ticks, {}\n",
+        "{} on {}x{} ({}), levels {},{}, at most {} ticks, {}\n",
         scenario.name,
         layout.width(),
         layout.height(),
@@ -57,24 +57,31 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     ))?;
 
     let mut episode = Episode::new(layout, episode_spec.seed);
+    let mut end = EndWatch::new(episode_spec.end, scenario, layout, &episode.state(), ticks);
+    let mut solves = Solves::default();
     let started = Instant::now();
-    for _ in 0..ticks {
+    while end.ended().is_none() {
         let tick_start = Instant::now();
         let PlayedTick { tick, beliefs, .. } = play_tick(&mut robots, &mut solver, &mut episode)?;
+        let (before, after) = (episode.layout().state_from_flat(tick.state)?, episode.state());
+        let tick = tick.ending(end.see(layout, &before, &after));
         record
             .tick(&tick)
             .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
         emit(&progress_line(&tick, &beliefs, tick_start.elapsed().as_secs_f64()))?;
+        solves = solves + tick.solves[0] + tick.solves[1];
     }
     drop(record);
     #[cfg(feature = "view")]
     let out = args.record_format.finish(&jsonl)?;
     #[cfg(not(feature = "view"))]
     let out = jsonl;
-    emit(&format!(
-        "done: {ticks} ticks in {:.1} s, record in {}\n",
+    emit(&crate::render::episode_summary(
+        &end,
+        scenario,
+        solves,
         started.elapsed().as_secs_f64(),
-        out.display()
+        &out,
     ))?;
     Ok(())
 }

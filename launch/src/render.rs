@@ -65,3 +65,22 @@ pub fn coordinates(layout: &Layout, state: &State) -> String {
         .collect();
     parts.join(", ")
 }
+
+/// The one line that closes `lsmdp play` and `lsmdp run`: the ticks, why the
+/// episode ended, the goals achieved and by whom, the solves and the cache's
+/// share of them, the wall time and where the record is.
+pub fn episode_summary(
+    end: &world::EndWatch,
+    scenario: &world::Scenario,
+    solves: world::record::Solves,
+    seconds: f64,
+    record: &std::path::Path,
+) -> String {
+    format!(
+        "done: {}; solves {} ({} cached); {seconds:.1} s; record in {}\n",
+        end.describe(scenario),
+        solves.asked,
+        solves.cached,
+        record.display()
+    )
+}

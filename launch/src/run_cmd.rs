@@ -129,19 +129,44 @@ pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {
     args.output.run(&file)
 }
 
+/// What the summary line says of the episode whose record is at `record`.
+fn summarize(
+    file: &LaunchFile,
+    record: &std::path::Path,
+) -> Result<(world::EndWatch, world::Scenario, world::record::Solves), String> {
+    let episode = file.episode.resolve().map_err(|e| e.to_string())?;
+    let whole = world::record::WholeRecord::read(record)?;
+    let end = world::EndWatch::replay(whole.header.end_rule, &episode.scenario, &episode.layout, &whole.ticks)
+        .ok_or_else(|| format!("{}: a state off the layout", record.display()))?;
+    let solves = whole
+        .ticks
+        .iter()
+        .fold(world::record::Solves::default(), |s, t| s + t.solves[0] + t.solves[1]);
+    Ok((end, episode.scenario, solves))
+}
+
 impl RunOutput {
     fn run(self, file: &LaunchFile) -> anyhow::Result<ExitCode> {
         let prefix = self.prefix.clone().unwrap_or_else(supervisor::fresh_prefix);
+        let started = std::time::Instant::now();
         let ending = self.supervise(file, &prefix)?;
         match ending {
             Ending::Completed => {
                 let record = self.out.join("record.jsonl");
+                let summary = summarize(file, &record);
                 #[cfg(feature = "view")]
                 let record = self.record_format.finish(&record)?;
-                emit(&format!(
-                    "lsmdp run: episode complete; record in {}\n",
-                    record.display()
-                ))?;
+                let line = match summary {
+                    Ok((end, scenario, solves)) => crate::render::episode_summary(
+                        &end,
+                        &scenario,
+                        solves,
+                        started.elapsed().as_secs_f64(),
+                        &record,
+                    ),
+                    Err(e) => format!("done: record in {} ({e})\n", record.display()),
+                };
+                emit(&format!("lsmdp run: {line}"))?;
                 Ok(ExitCode::SUCCESS)
             }
             Ending::Interrupted => Ok(ExitCode::from(130)),

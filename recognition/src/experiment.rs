@@ -13,13 +13,13 @@ use std::time::Instant;
 use agents::play::play_tick;
 use agents::{PlannerConfig, SocialRobot, SolveService};
 use world::record::{Belief, Header, Parameters, RecordWriter, Tick, WholeRecord};
-use world::{Action, Episode, Goal, InteractionKind, Layout, ResolvedEpisode};
+use world::{Action, EndWatch, Episode, Goal, InteractionKind, Layout, ResolvedEpisode};
 
 use crate::lstm::{self, Classifier, Example, Paths};
 use crate::observe::{IpObserver, LsmdpObserver, Observer, Reading};
 use crate::protocol::{self, GOALS, Model, ObserverMode, Protocol, Robot, TYPES};
 use crate::record::{self, Appender, Cost, EpisodeRef, Levels, ObserverInfo, Readouts, Record, RecordFile, Series};
-use crate::stimuli::{self, End, EpisodeInfo, GoalLatch, Numbered, Truth};
+use crate::stimuli::{self, EpisodeInfo, Numbered, Truth};
 use crate::summary::{self, ScoringChoice, Summary};
 
 /// Makes a solver for one worker (each job has its own).
@@ -275,10 +275,7 @@ pub fn run(
                 "{}: T {} ({}), {} records, {}",
                 info.id,
                 info.steps,
-                match info.end {
-                    End::GoalsDone => "goals done",
-                    End::MaxSteps => "max steps",
-                },
+                info.end.name(),
                 records.len(),
                 cost_line(&records)
             ));
@@ -669,8 +666,8 @@ fn make_record(
 /// dense state acted in, and the tick's record line.
 type Watch<'a> = dyn FnMut(&mut dyn SolveService, u32, &Tick) -> Result<(), String> + 'a;
 
-/// Plays one episode of `unit` to the end rule (every goal of both robots
-/// done once, else `max_steps`), writing its record at `path`.
+/// Plays one episode of `unit` to the end rule (`world::end`), writing its
+/// record at `path`.
 fn play_episode(
     setup: &Setup,
     unit: &Unit,
@@ -686,6 +683,7 @@ fn play_episode(
         layout_origin: setup.protocol.layout.clone(),
         layout_path: None,
         ticks: setup.protocol.max_steps,
+        end: setup.protocol.end_rule,
         seed,
     };
     let header = Header::new(&resolved, setup.parameters.clone());
@@ -693,23 +691,23 @@ fn play_episode(
         RecordWriter::create(path, &header).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     let mut robots = [0, 1].map(|r| SocialRobot::new(r, scenario.robots[r].clone(), setup.config));
     let mut episode = Episode::new(&setup.layout, seed);
-    let mut latch = GoalLatch::new(&scenario);
+    let mut watch_end = EndWatch::new(resolved.end, &scenario, &setup.layout, &episode.state(), resolved.ticks);
     let mut ticks = Vec::new();
-    let mut end = End::MaxSteps;
-    let done_at_start = latch.see(&setup.layout, &episode.state());
-    for _ in 0..setup.protocol.max_steps {
-        let state = setup.layout.index(&episode.state());
+    let end = loop {
+        let before = episode.state();
+        let state = setup.layout.index(&before);
         let played = play_tick(&mut robots, solver, &mut episode).map_err(|e| e.to_string())?;
         watch(solver, state, &played.tick)?;
+        let ended = watch_end.see(&setup.layout, &before, &episode.state());
+        let tick = played.tick.ending(ended);
         writer
-            .tick(&played.tick)
+            .tick(&tick)
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
-        ticks.push(played.tick);
-        if done_at_start || latch.see(&setup.layout, &episode.state()) {
-            end = End::GoalsDone;
-            break;
+        ticks.push(tick);
+        if let Some(end) = ended {
+            break end;
         }
-    }
+    };
     drop(writer);
     let info = EpisodeInfo {
         id: unit.id(),

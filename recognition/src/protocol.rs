@@ -270,8 +270,10 @@ pub struct Protocol {
     pub max_observer_level: u8,
     /// The inverse-planning variant.
     pub ip_variant: IpVariant,
-    /// An episode ends by this tick if its goals are not all done.
+    /// An episode ends by this tick if no early end came first.
     pub max_steps: u32,
+    /// The early ends of the episodes (`world::end`).
+    pub end_rule: world::EndRule,
     /// The base seed of the episodes' clash draws.
     pub seed: u64,
     /// The layout the episodes are played on.

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::observe::{Reading, Rows};
 use crate::protocol::{CHECKPOINTS, GOALS, Model, Robot, TYPES};
-use crate::stimuli::{End, Truth};
+use crate::stimuli::Truth;
 
 /// The schema name in every record.
 pub const SCHEMA: &str = "lsmdp-recognition/1";
@@ -59,7 +59,7 @@ pub struct EpisodeRef {
     /// Its clash-draw seed.
     pub seed: u64,
     /// Why it ended.
-    pub end: End,
+    pub end: world::EndReason,
     /// Its record, relative to the output folder.
     pub record: String,
     /// The record's SHA-256.

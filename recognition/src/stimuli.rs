@@ -230,44 +230,6 @@ fn sorted<T: Ord + Clone>(v: &[T]) -> Vec<T> {
     v
 }
 
-/// Why an episode ended (§2, O8).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum End {
-    /// Every goal of both robots was achieved at least once.
-    GoalsDone,
-    /// `--max-steps` ticks were played first.
-    MaxSteps,
-}
-
-/// Latches which goals have been achieved; says when all of a set are.
-#[derive(Clone, Debug)]
-pub struct GoalLatch {
-    wanted: Vec<Goal>,
-    done: [bool; 3],
-}
-
-impl GoalLatch {
-    /// Watches every goal of both robots of `scenario`.
-    pub fn new(scenario: &Scenario) -> GoalLatch {
-        let mut wanted: Vec<Goal> = scenario.robots.iter().flat_map(|r| r.goals.clone()).collect();
-        wanted.sort();
-        wanted.dedup();
-        GoalLatch {
-            wanted,
-            done: [false; 3],
-        }
-    }
-
-    /// Notes the goals satisfied in `state`; true once all are done.
-    pub fn see(&mut self, layout: &world::Layout, state: &world::State) -> bool {
-        for g in &self.wanted {
-            self.done[g.index()] |= g.is_satisfied(layout, state);
-        }
-        self.wanted.iter().all(|g| self.done[g.index()])
-    }
-}
-
 /// An episode as the index lists it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeInfo {
@@ -282,7 +244,7 @@ pub struct EpisodeInfo {
     /// Ticks played (T).
     pub steps: u32,
     /// Why it ended.
-    pub end: End,
+    pub end: world::EndReason,
     /// The record, relative to the output folder.
     pub record: String,
     /// The record's SHA-256.

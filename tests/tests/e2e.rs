@@ -41,6 +41,7 @@ fn two_runs_at_once_each_equal_play() {
                 levels,
                 "--ticks",
                 "10",
+                "--fixed-length",
                 "--out",
                 out.to_str().unwrap(),
             ]);
@@ -66,7 +67,7 @@ fn two_runs_at_once_each_equal_play() {
         let play = play_record(
             &dir,
             &format!("play-{levels}.jsonl"),
-            &["--layout", TINY, "--levels", levels, "--ticks", "10"],
+            &["--layout", TINY, "--levels", levels, "--ticks", "10", "--fixed-length"],
         );
         assert_eq!(
             comparable(&record),
@@ -112,7 +113,13 @@ fn kill_mid_run(
 
 #[test]
 fn a_killed_robot_is_restarted_and_rejoins() {
-    let (_, record) = kill_mid_run("red", Role::Agent, 1, 2, &["--ticks", "12", "--deadline-ms", "4000"]);
+    let (_, record) = kill_mid_run(
+        "red",
+        Role::Agent,
+        1,
+        2,
+        &["--ticks", "12", "--fixed-length", "--deadline-ms", "4000"],
+    );
     assert_eq!(record.len(), 12, "the record is incomplete");
     // The restarted robot rebuilt its beliefs and answered again.
     let last = record.last().unwrap();
@@ -123,7 +130,7 @@ fn a_killed_robot_is_restarted_and_rejoins() {
 
 #[test]
 fn a_killed_solver_is_restarted_and_the_episode_completes() {
-    let (_, record) = kill_mid_run("solver", Role::Solver, 0, 1, &["--ticks", "30"]);
+    let (_, record) = kill_mid_run("solver", Role::Solver, 0, 1, &["--ticks", "30", "--fixed-length"]);
     assert_eq!(record.len(), 30);
     let defaulted = record
         .iter()
@@ -140,7 +147,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
         mut watcher,
         child,
         ..
-    } = start_run("rogue", &["--levels", "1,0", "--ticks", "1500"]);
+    } = start_run("rogue", &["--levels", "1,0", "--ticks", "1500", "--fixed-length"]);
     let world = watcher.pid_of(Role::World, 0, LONG);
     // Clients made before the ticks they wait through: the solver has
     // connected to them by the time they send (a raw client does not resend).
@@ -281,7 +288,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
         "{solver_log}"
     );
     // Nothing rogue was applied: the run is the undisturbed episode.
-    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "1500"];
+    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "1500", "--fixed-length"];
     assert_same_as_play(&dir, &out, &play, "after rogue messages");
 }
 
@@ -289,10 +296,19 @@ fn invalid_messages_are_rejected_and_never_applied() {
 fn a_process_of_another_schema_is_refused() {
     let dir = scratch("schema");
     let out = dir.join("run");
-    let o = command(&["run", "--layout", TINY, "--ticks", "2", "--out", out.to_str().unwrap()])
-        .env("LSMDP_TEST_SCHEMA_VERSION", "99")
-        .output()
-        .unwrap();
+    let o = command(&[
+        "run",
+        "--layout",
+        TINY,
+        "--ticks",
+        "2",
+        "--fixed-length",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .env("LSMDP_TEST_SCHEMA_VERSION", "99")
+    .output()
+    .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
@@ -312,7 +328,7 @@ fn sigterm_stops_every_process_and_the_prefix_can_be_used_again() {
         prefix: p,
         mut watcher,
         child,
-    } = start_run("sigterm", &["--ticks", "40"]);
+    } = start_run("sigterm", &["--ticks", "40", "--fixed-length"]);
     let pids: Vec<u32> = [(Role::Solver, 0), (Role::World, 0), (Role::Agent, 0), (Role::Agent, 1)]
         .into_iter()
         .map(|(role, robot)| watcher.pid_of(role, robot, LONG))
@@ -326,6 +342,7 @@ fn sigterm_stops_every_process_and_the_prefix_can_be_used_again() {
         TINY,
         "--ticks",
         "3",
+        "--fixed-length",
         "--prefix",
         &p,
         "--out",
@@ -372,6 +389,7 @@ fn sigterm_stops_every_process_and_the_prefix_can_be_used_again() {
         "1,0",
         "--ticks",
         "2",
+        "--fixed-length",
         "--prefix",
         &p,
         "--out",
@@ -387,7 +405,7 @@ fn launch_files_run_and_bad_ones_are_refused() {
     std::fs::write(
         &file,
         format!(
-            "[episode]\nlayout = \"{}/scenarios/layouts/tiny.toml\"\nlevels = [1, 0]\nticks = 4\n\n\
+            "[episode]\nlayout = \"{}/scenarios/layouts/tiny.toml\"\nlevels = [1, 0]\nticks = 4\nfixed_length = true\n\n\
              [[process]]\nname = \"solver\"\nkind = \"solver\"\n\n[[process]]\nname = \"world\"\nkind = \"world\"\n\n\
              [[process]]\nname = \"y\"\nkind = \"social\"\nrobot = 0\n\n[[process]]\nname = \"r\"\nkind = \"social\"\nrobot = 1\nrestart = \"never\"\n",
             root().display()
@@ -456,6 +474,7 @@ fn a_solve_refused_for_memory_ends_the_run_with_its_reason() {
         "1,0",
         "--ticks",
         "3",
+        "--fixed-length",
         "--memory-mib",
         "1",
         "--out",

@@ -14,7 +14,7 @@ const TINY: &str = "scenarios/layouts/tiny.toml";
 const TICKS: &str = "400";
 
 /// The undisturbed episode, as `lsmdp play` runs it.
-const UNDISTURBED: [&str; 6] = ["--layout", TINY, "--levels", "1,0", "--ticks", TICKS];
+const UNDISTURBED: [&str; 7] = ["--layout", TINY, "--levels", "1,0", "--ticks", TICKS, "--fixed-length"];
 
 /// Runs the tiny episode, and once the world reaches a random tick waits a
 /// random few milliseconds and does `fault` to the process of `role`
@@ -38,14 +38,17 @@ fn disturbed_run_on(
         mut watcher,
         child,
         ..
-    } = start_run(name, &["--layout", world, "--levels", "1,0", "--ticks", TICKS]);
+    } = start_run(
+        name,
+        &["--layout", world, "--levels", "1,0", "--ticks", TICKS, "--fixed-length"],
+    );
     let pid = watcher.pid_of(role, robot, LONG);
     let tick = moments.pick(1..30) as u32;
     watcher.until_tick(tick, LONG);
     std::thread::sleep(Duration::from_millis(moments.pick(0..10)));
     fault(pid);
     let printed = finish_ok(child, &format!("{name} at tick {tick}"));
-    let play = ["--layout", world, "--levels", "1,0", "--ticks", TICKS];
+    let play = ["--layout", world, "--levels", "1,0", "--ticks", TICKS, "--fixed-length"];
     assert_same_as_play(&dir, &out, &play, &format!("{name} at tick {tick}\n{printed}"));
     printed
 }
@@ -58,6 +61,42 @@ fn a_world_killed_at_random_moments_resumes_from_its_record() {
             kill(pid, "-9")
         });
         assert!(printed.contains("restarting world (1 of 3)"), "{printed}");
+    }
+}
+
+#[test]
+fn a_world_killed_before_the_robots_settle_ends_where_play_does() {
+    // The defaults a user gets: levels 2,1 and the end rule, so the episode
+    // ends when the robots settle, long before its 40 ticks. The resumed
+    // world replays its record through the end rule and ends at the same tick.
+    let mut moments = Moments::new();
+    for (round, world) in [TINY, TINY, "small"].into_iter().enumerate() {
+        let name = format!("e{round}");
+        let StartedRun {
+            dir,
+            out,
+            mut watcher,
+            child,
+            ..
+        } = start_run(&name, &["--layout", world]);
+        let pid = watcher.pid_of(Role::World, 0, LONG);
+        let tick = moments.pick(1..6) as u32;
+        watcher.until_tick(tick, LONG);
+        std::thread::sleep(Duration::from_millis(moments.pick(0..10)));
+        kill(pid, "-9");
+        let what = format!("{name} on {world} at tick {tick}");
+        let printed = finish_ok(child, &what);
+        assert!(printed.contains("restarting world (1 of 3)"), "{what}: {printed}");
+        assert!(printed.contains("settled (no change for 5 ticks)"), "{what}: {printed}");
+        assert_same_as_play(&dir, &out, &["--layout", world], &what);
+        let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+        let lines = ticks(&record);
+        assert!(lines.len() < 40, "{what}: {} ticks", lines.len());
+        assert_eq!(lines.last().unwrap()["end"], "settled", "{what}");
+        assert!(
+            lines[..lines.len() - 1].iter().all(|t| t.get("end").is_none()),
+            "{what}"
+        );
     }
 }
 
@@ -116,6 +155,7 @@ fn soak_kills_a_process_per_episode_and_reports_recovery() {
         "4",
         "--ticks",
         "16",
+        "--fixed-length",
         "--out",
         dir.join("episodes").to_str().unwrap(),
         "--json",
@@ -172,7 +212,7 @@ fn a_run_whose_shell_exits_keeps_running() {
     let out = dir.join("run");
     let log = dir.join("launcher.log");
     let script = format!(
-        "{} run --layout {TINY} --levels 1,0 --ticks {TICKS} --out {} >{} 2>&1 &",
+        "{} run --layout {TINY} --levels 1,0 --ticks {TICKS} --fixed-length --out {} >{} 2>&1 &",
         binary("lsmdp").display(),
         out.display(),
         log.display()
@@ -220,6 +260,7 @@ fn runs_with_prefixes_p_and_p1_and_foreign_files_leave_each_other_alone() {
             "1,0",
             "--ticks",
             ticks,
+            "--fixed-length",
             "--prefix",
             prefix,
             "--out",
@@ -251,7 +292,7 @@ fn a_robot_killed_after_the_bus_history_rejoins_from_the_record() {
         mut watcher,
         child,
         ..
-    } = start_run("long", &["--levels", "1,0", "--ticks", "1200"]);
+    } = start_run("long", &["--levels", "1,0", "--ticks", "1200", "--fixed-length"]);
     let pid = watcher.pid_of(Role::Agent, 1, LONG);
     watcher.until_tick(1100, LONG);
     kill(pid, "-9");
@@ -261,7 +302,7 @@ fn a_robot_killed_after_the_bus_history_rejoins_from_the_record() {
     assert!(printed.contains("restarting red (1 of 3)"), "{printed}");
     let log = std::fs::read_to_string(out.join("red.log")).unwrap();
     assert!(log.contains("ticks before it from"), "{log}");
-    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "1200"];
+    let play = ["--layout", TINY, "--levels", "1,0", "--ticks", "1200", "--fixed-length"];
     assert_same_as_play(&dir, &out, &play, "red rejoined after tick 1100");
 }
 
@@ -274,7 +315,7 @@ fn a_stop_from_anyone_but_the_launcher_is_ignored() {
         prefix,
         mut watcher,
         child,
-    } = start_run("rogue", &["--levels", "1,0", "--ticks", TICKS]);
+    } = start_run("rogue", &["--levels", "1,0", "--ticks", TICKS, "--fixed-length"]);
     let rogue = bus_schemas::Bus::join(&prefix, "rogue").unwrap();
     let commands = rogue.command_publisher().unwrap();
     watcher.until_tick(moments.pick(1..20) as u32, LONG);
@@ -296,7 +337,7 @@ fn what_a_killed_launcher_leaves_is_removed_by_clean_and_its_processes_end() {
         mut watcher,
         mut child,
         ..
-    } = start_run("kl", &["--levels", "1,0", "--ticks", "400"]);
+    } = start_run("kl", &["--levels", "1,0", "--ticks", "400", "--fixed-length"]);
     let pids: Vec<u32> = [(Role::Solver, 0), (Role::World, 0), (Role::Agent, 0), (Role::Agent, 1)]
         .iter()
         .map(|&(role, robot)| watcher.pid_of(role, robot, LONG))

@@ -242,7 +242,7 @@ fn run_with(dir: &Path, name: &str, endpoints: &[&str], args: &[&str], wrapper: 
 fn a_run_on_a_remote_solver_host_records_what_play_does() {
     let dir = scratch("remote_solver");
     let host = SolverHost::start(&dir, "hostone", TINY);
-    let episode = ["--layout", TINY, "--ticks", "12"];
+    let episode = ["--layout", TINY, "--ticks", "12", "--fixed-length"];
     let (out, printed) = run_with(&dir, "run", &[&host.endpoint], &episode, &[]);
     assert!(
         printed.contains("solver host hostone"),
@@ -269,7 +269,15 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
         let first = SolverHost::start(&dir, "first", layout);
         let second = SolverHost::start(&dir, "second", layout);
         let ticks_text = ticks.to_string();
-        let episode = ["--layout", layout, "--ticks", &ticks_text, "--levels", levels];
+        let episode = [
+            "--layout",
+            layout,
+            "--ticks",
+            &ticks_text,
+            "--fixed-length",
+            "--levels",
+            levels,
+        ];
         let run = start_run_with_solvers(&dir, &[&first.endpoint, &second.endpoint], &episode);
         let (out, at) = lose_a_host(run, &moment, &mut moments, layout, "solver host first", || {
             first.crash()
@@ -289,7 +297,7 @@ fn a_run_bridge_killed_mid_episode_is_restarted_and_the_episode_completes() {
     let mut moments = Moments::new();
     let dir = scratch("bridge_kill");
     let host = SolverHost::start(&dir, "steady", TINY);
-    let episode = ["--layout", TINY, "--ticks", "40"];
+    let episode = ["--layout", TINY, "--ticks", "40", "--fixed-length"];
     let StartedRun {
         out,
         mut watcher,
@@ -378,8 +386,8 @@ fn two_runs_on_one_zenoh_network_do_not_meet() {
     let dir = scratch("two_runs");
     let host = SolverHost::start(&dir, "shared", TINY);
     let episodes = [
-        ["--layout", TINY, "--ticks", "30", "--scenario", "77"],
-        ["--layout", TINY, "--ticks", "30", "--scenario", "12"],
+        ["--layout", TINY, "--ticks", "30", "--fixed-length", "--scenario", "77"],
+        ["--layout", TINY, "--ticks", "30", "--fixed-length", "--scenario", "12"],
     ];
     let endpoint = host.endpoint.clone();
     let runs: Vec<(PathBuf, String)> = std::thread::scope(|s| {
@@ -413,7 +421,7 @@ fn a_solver_host_serves_run_after_run() {
             &dir,
             &format!("short{i}"),
             &[&host.endpoint],
-            &["--layout", TINY, "--ticks", "1"],
+            &["--layout", TINY, "--ticks", "1", "--fixed-length"],
             &[],
         );
     }
@@ -490,7 +498,7 @@ fn a_solver_host_and_a_robot_host_in_another_network_namespace_serve_a_run() {
         "tcp/10.213.7.1:7448",
         &["ip", "netns", "exec", host_ns],
     );
-    let episode = ["--layout", TINY, "--ticks", "12"];
+    let episode = ["--layout", TINY, "--ticks", "12", "--fixed-length"];
     let placed = ["--robot-host", "1=tcp/10.213.7.1:7448"];
     let started = Instant::now();
     let (out, printed) = run_with(
@@ -595,7 +603,7 @@ fn robots_on_a_robot_host_record_what_play_does_run_after_run() {
     // states, actions and beliefs; the world and record stay with the launcher.
     let dir = scratch("robot_host");
     let host = RobotHost::start(&dir, "robothost");
-    let episode = ["--layout", TINY, "--ticks", "12"];
+    let episode = ["--layout", TINY, "--ticks", "12", "--fixed-length"];
     for (i, robots) in [&["1"][..], &["0"], &["0", "1"]].iter().enumerate() {
         let placed: Vec<String> = robots.iter().map(|r| format!("{r}={}", host.endpoint)).collect();
         let mut args: Vec<&str> = episode.to_vec();
@@ -634,7 +642,7 @@ fn red_on_a_robot_host_killing(name: &str, victim: Role, robot: u32, who: &str) 
             let dir = scratch(&format!("{name}_{i}"));
             let host = RobotHost::start(&dir, "robots");
             let placed = format!("1={}", host.endpoint);
-            let episode = ["--layout", TINY, "--ticks", "40"];
+            let episode = ["--layout", TINY, "--ticks", "40", "--fixed-length"];
             let mut args = episode.to_vec();
             args.extend(["--robot-host", &placed]);
             let StartedRun {
@@ -676,7 +684,15 @@ fn a_robot_host_that_dies_mid_episode_is_reported_and_its_robot_stays() {
         let host = RobotHost::start(&dir, "doomed");
         let placed = format!("1={}", host.endpoint);
         let ticks_text = length.to_string();
-        let episode = ["--layout", layout, "--ticks", &ticks_text, "--levels", levels];
+        let episode = [
+            "--layout",
+            layout,
+            "--ticks",
+            &ticks_text,
+            "--fixed-length",
+            "--levels",
+            levels,
+        ];
         let mut args = episode.to_vec();
         args.extend(["--robot-host", &placed]);
         let run = start_run("robot_host_dies_run", &args);

@@ -34,6 +34,7 @@ fn a_scripted_robot_plays_its_plan_exactly_and_the_social_robot_reads_it() {
             scenario.to_str().unwrap(),
             "--ticks",
             "5",
+            "--fixed-length",
             // Every hypothesis kept, so the belief stays graded.
             "--top-k",
             "48",
@@ -173,7 +174,7 @@ fn human_run(name: &str) -> (Tmux, std::path::PathBuf, std::path::PathBuf) {
     std::fs::create_dir_all(&xdg).unwrap();
     std::fs::set_permissions(&xdg, std::os::unix::fs::PermissionsExt::from_mode(0o700)).unwrap();
     let line = format!(
-        "cd '{}' && XDG_RUNTIME_DIR='{}' '{}' run --layout scenarios/layouts/tiny.toml --levels 1,0 --ticks 5 \
+        "cd '{}' && XDG_RUNTIME_DIR='{}' '{}' run --layout scenarios/layouts/tiny.toml --levels 1,0 --ticks 5 --fixed-length \
          --red human --prefix {prefix} --out '{}'; echo $? > '{}'",
         root().display(),
         xdg.display(),

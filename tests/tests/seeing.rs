@@ -147,7 +147,7 @@ fn frame_state(ticks: &[serde_json::Value], k: usize) -> Vec<u64> {
 }
 
 fn play_tiny(dir: &Path, name: &str, ticks: &str) -> (PathBuf, String) {
-    let record = play_record(dir, name, &["--layout", TINY, "--ticks", ticks]);
+    let record = play_record(dir, name, &["--layout", TINY, "--ticks", ticks, "--fixed-length"]);
     (dir.join(name), record)
 }
 
@@ -286,6 +286,7 @@ fn mcap_converts_both_ways_without_loss_and_the_python_reader_agrees() {
         TINY,
         "--ticks",
         "5",
+        "--fixed-length",
         "--out",
         jsonl.to_str().unwrap(),
         "--record-format",
@@ -394,6 +395,7 @@ fn the_live_viewer_in_a_real_browser_follows_a_run() {
         "run",
         "--ticks",
         "40",
+        "--fixed-length",
         "--prefix",
         &prefix,
         "--out",
@@ -434,7 +436,7 @@ fn the_live_viewer_in_a_real_browser_follows_a_run() {
 
 #[test]
 fn topic_echo_prints_a_live_runs_states_in_order() {
-    let mut run = start_run("echo", &["--ticks", "12"]);
+    let mut run = start_run("echo", &["--ticks", "12", "--fixed-length"]);
     let world = run
         .watcher
         .pid_of(bus_schemas::Role::World, 0, Duration::from_secs(120));

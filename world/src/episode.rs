@@ -3,6 +3,7 @@
 
 use crate::cell::Action;
 use crate::dynamics::{ClashDraw, Outcome, step};
+use crate::end::EndRule;
 use crate::layout::Layout;
 use crate::state::State;
 
@@ -95,6 +96,14 @@ pub struct EpisodeArgs {
     #[cfg_attr(feature = "cli", arg(long, default_value_t = DEFAULT_SEED))]
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// End the episode once the state has not changed for K ticks, 0 for never [default: 5].
+    #[cfg_attr(feature = "cli", arg(long, value_name = "K"))]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle_ticks: Option<u32>,
+    /// Play all --ticks: no early end when every goal is done or the robots settle.
+    #[cfg_attr(feature = "cli", arg(long, conflicts_with = "settle_ticks"))]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fixed_length: bool,
 }
 
 fn default_seed() -> u64 {
@@ -110,6 +119,8 @@ impl Default for EpisodeArgs {
             levels: None,
             ticks: None,
             seed: DEFAULT_SEED,
+            settle_ticks: None,
+            fixed_length: false,
         }
     }
 }
@@ -131,8 +142,10 @@ pub struct ResolvedEpisode {
     pub layout_origin: String,
     /// The layout file, unless it is the built-in default.
     pub layout_path: Option<std::path::PathBuf>,
-    /// Ticks to run.
+    /// Ticks to run at most.
     pub ticks: u32,
+    /// When the episode ends before `ticks`.
+    pub end: EndRule,
     /// The clash-draw seed.
     pub seed: u64,
 }
@@ -164,8 +177,21 @@ impl EpisodeArgs {
             layout_origin,
             layout_path: path,
             ticks,
+            end: self.end_rule(),
             seed: self.seed,
         })
+    }
+
+    /// The end rule these flags ask for.
+    pub fn end_rule(&self) -> EndRule {
+        if self.fixed_length {
+            EndRule::fixed()
+        } else {
+            EndRule {
+                settle_ticks: self.settle_ticks.unwrap_or(crate::end::DEFAULT_SETTLE_TICKS),
+                ..EndRule::default()
+            }
+        }
     }
 
     /// The flags again, as arguments for a child process.
@@ -187,6 +213,12 @@ impl EpisodeArgs {
             args.extend(["--ticks".into(), t.to_string()]);
         }
         args.extend(["--seed".into(), self.seed.to_string()]);
+        if let Some(k) = self.settle_ticks {
+            args.extend(["--settle-ticks".into(), k.to_string()]);
+        }
+        if self.fixed_length {
+            args.push("--fixed-length".into());
+        }
         args
     }
 }

@@ -10,6 +10,7 @@
 pub mod cell;
 pub mod distance;
 pub mod dynamics;
+pub mod end;
 pub mod entity;
 pub mod episode;
 pub mod goal;
@@ -24,6 +25,7 @@ pub mod wire;
 pub use cell::{Action, Cell};
 pub use distance::DistanceTables;
 pub use dynamics::{ClashDraw, Draws, Outcome, Outcomes, step, successor_indices};
+pub use end::{EndReason, EndRule, EndWatch};
 pub use entity::{Landmark, Object};
 pub use episode::{Episode, EpisodeArgs, ResolvedEpisode, TickOutcome};
 pub use goal::Goal;

@@ -9,6 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::end::{EndReason, EndRule};
 use crate::goal::Goal;
 use crate::scenario::InteractionKind;
 
@@ -34,8 +35,12 @@ pub struct Header {
     pub goals: [Vec<String>; 2],
     /// Each robot's grounded interactions, `TYPE@GOAL`.
     pub social: [Vec<String>; 2],
-    /// Ticks asked for.
+    /// Ticks asked for: the cap.
     pub ticks: u32,
+    /// When the episode ends before the cap (records written before the
+    /// rule were of fixed length).
+    #[serde(default = "EndRule::fixed")]
+    pub end_rule: EndRule,
     /// The seed of the clash draws.
     pub seed: u64,
     /// Planner and model parameters.
@@ -82,6 +87,9 @@ pub struct Tick {
     pub beliefs: [Option<Belief>; 2],
     /// Each robot's solve requests this tick.
     pub solves: [Solves; 2],
+    /// On the episode's last tick only: why it ended there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end: Option<EndReason>,
 }
 
 impl Tick {
@@ -106,7 +114,13 @@ impl Tick {
             clash: outcome.clash,
             beliefs,
             solves,
+            end: None,
         }
+    }
+
+    /// The line with `end`: set on the episode's last tick.
+    pub fn ending(self, end: Option<EndReason>) -> Tick {
+        Tick { end, ..self }
     }
 }
 
@@ -154,6 +168,16 @@ pub struct Solves {
     pub asked: usize,
     /// Of those, answered from the solver's cache.
     pub cached: usize,
+}
+
+impl std::ops::Add for Solves {
+    type Output = Solves;
+    fn add(self, other: Solves) -> Solves {
+        Solves {
+            asked: self.asked + other.asked,
+            cached: self.cached + other.cached,
+        }
+    }
 }
 
 /// Writes a record line by line, flushing each.
@@ -237,6 +261,7 @@ impl Header {
                 .each_ref()
                 .map(|r| r.social.iter().map(|g| g.to_string()).collect()),
             ticks: episode.ticks,
+            end_rule: episode.end,
             seed: episode.seed,
             parameters,
         }

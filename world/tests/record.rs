@@ -34,6 +34,7 @@ fn tick(n: u32) -> Tick {
         clash: false,
         beliefs: [None, None],
         solves: [Solves::default(); 2],
+        end: None,
     }
 }
 

@@ -16,7 +16,7 @@ use bus_schemas::{ActionMsg, Bus, Command, FALLBACK_POLL, Pub, Role, Sub, Teleme
 use clap::Parser;
 use world::record::{Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
 use world::wire::{accepts_telemetry, belief, check_action};
-use world::{Action, Episode, EpisodeArgs, TickOutcome};
+use world::{Action, EndReason, EndWatch, Episode, EpisodeArgs, TickOutcome};
 
 /// The world of a run.
 #[derive(Parser)]
@@ -101,6 +101,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     }
     let deadline = args.deadline_ms.0.map(Duration::from_millis);
     let mut world = Episode::new(&layout, episode.seed);
+    let mut end = EndWatch::new(episode.end, &episode.scenario, &layout, &world.state(), episode.ticks);
     // What led to the state about to be published: the last joint action and its defaults.
     let mut previous: Option<([u8; 2], [bool; 2])> = None;
     for line in &recorded {
@@ -119,7 +120,9 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             "lsmdp/world/state",
         )?;
         let actions = line.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
-        if at(&world.advance(actions).outcome.state) != line.next_state {
+        let outcome = world.advance(actions);
+        end.see(&layout, &outcome.before, &outcome.outcome.state);
+        if at(&outcome.outcome.state) != line.next_state {
             return Err(format!(
                 "{}: tick {} does not replay (another seed?)",
                 args.out.display(),
@@ -139,7 +142,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let mut gone = [false; 2];
     let mut played: Option<Played> = None;
     for tick in recorded.len() as u32..=episode.ticks {
-        let done = tick == episode.ticks;
+        let done = end.ended().is_some();
         let message = WorldState::at(tick, episode.ticks, layout.state_flat(&world.state()), previous);
         bus.send(&states, message, "lsmdp/world/state")?;
         let waiting = Waiting {
@@ -159,7 +162,8 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
                 })
             });
             let beliefs = beliefs.map(|t| t.and_then(belief));
-            let line = Tick::played(p.tick, &layout, p.actions, p.defaulted, &p.outcome, beliefs, solves);
+            let line =
+                Tick::played(p.tick, &layout, p.actions, p.defaulted, &p.outcome, beliefs, solves).ending(end.ended());
             record
                 .tick(&line)
                 .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
@@ -176,6 +180,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         let actions = actions.map(|a| a.unwrap_or(Action::Stay));
         previous = Some((actions.map(|a| a as u8), defaulted));
         let outcome = world.advance(actions);
+        end.see(&layout, &outcome.before, &outcome.outcome.state);
         played = Some(Played {
             tick,
             actions,
@@ -183,7 +188,8 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             outcome,
         });
     }
-    eprintln!("lsmdp-world: episode complete, {} ticks", episode.ticks);
+    let why = end.ended().map_or("?", EndReason::name);
+    eprintln!("lsmdp-world: episode complete, {} ticks ({why})", end.ticks());
     Ok(true)
 }
 
