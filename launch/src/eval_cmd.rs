@@ -1,7 +1,8 @@
 //! `lsmdp eval recognition`: the paper's recognition experiment (Table 1) —
 //! the flags of RECOGNITION.md §7, a progress bar, and the dry run that
-//! times one scenario and estimates the whole.
+//! times the first few scenarios and estimates the whole.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -119,7 +120,7 @@ pub(crate) struct RecognitionArgs {
     /// A few scenarios on the tiny world, for CI: ids 77,89 at video level 2, a short LSTM training.
     #[arg(long)]
     quick: bool,
-    /// Time one scenario and print the estimate for the whole run; write nothing in --out.
+    /// Time the run's first three scenarios, as the run plays them, and print the estimate for the whole run; write nothing in --out.
     #[arg(long)]
     dry_run: bool,
 }
@@ -343,54 +344,82 @@ fn plots(folder: &Folder, summary: &recognition::summary::Summary, ids: &[u32]) 
 
 /// Plays the first scenario at every video level in a scratch folder and
 /// prints what the whole run would take.
+/// Scenarios a dry run plays, the first ones of the run's order.
+const DRY_RUN_SCENARIOS: usize = 3;
+
+/// Plays the run's first few scenarios, at every level, with one solver as
+/// the run does (later scenarios find the tables of tick 0 and of
+/// trajectories that begin alike in its cache, so they cost less than the
+/// first), and estimates the whole run: the first scenario's time, then
+/// the mean of the others' for each one after it.
 fn dry_run(setup: &Setup, solvers: &experiment::SolverFactory) -> anyhow::Result<()> {
     let p = &setup.protocol;
-    let first = p.scenario_ids[0];
+    let sample: Vec<u32> = experiment::scenario_order(&p.scenario_ids, &setup.first)
+        .into_iter()
+        .take(DRY_RUN_SCENARIOS)
+        .collect();
     let scratch = std::env::temp_dir().join(format!("lsmdp-dry-run-{}", std::process::id()));
-    let mut per_level = Vec::new();
-    for &level in &p.video_levels {
-        let _ = std::fs::remove_dir_all(&scratch);
-        let mut one = Protocol {
-            scenario_ids: vec![first],
-            video_levels: vec![level],
-            ..p.clone()
-        };
-        one.models.retain(|m| *m != Model::Lstm);
-        let trial = Setup {
-            protocol: one,
-            scoring: setup.scoring.clone(),
-            all_scenarios: setup.all_scenarios.clone(),
-            layout: setup.layout.clone(),
-            config: setup.config,
-            parameters: setup.parameters.clone(),
-            jobs: 1,
-            episodes_from: None,
-            retrain: false,
-            first: Vec::new(),
-        };
-        let started = Instant::now();
-        let quiet = Quiet;
-        experiment::run(&trial, &Folder { dir: scratch.clone() }, false, solvers, &quiet)
-            .map_err(|e| anyhow::anyhow!(e))?;
-        let seconds = started.elapsed().as_secs_f64();
-        crate::cli::emit(&format!("scenario {first} at video level {level}: {seconds:.1} s\n"))?;
-        per_level.push(seconds);
-    }
     let _ = std::fs::remove_dir_all(&scratch);
-    let per_scenario: f64 = per_level.iter().sum();
-    let episodes = per_scenario * p.scenario_ids.len() as f64 / setup.jobs as f64;
+    let mut trial_protocol = Protocol {
+        scenario_ids: sample.clone(),
+        ..p.clone()
+    };
+    trial_protocol.models.retain(|m| *m != Model::Lstm);
+    let trial = Setup {
+        protocol: trial_protocol,
+        scoring: setup.scoring.clone(),
+        all_scenarios: setup.all_scenarios.clone(),
+        layout: setup.layout.clone(),
+        config: setup.config,
+        parameters: setup.parameters.clone(),
+        jobs: 1,
+        episodes_from: None,
+        retrain: false,
+        first: setup.first.clone(),
+    };
+    let folder = Folder { dir: scratch.clone() };
+    let outcome = experiment::run(&trial, &folder, false, solvers, &Quiet);
+    let records = outcome.and_then(|_| RecordFile::read(&folder.records()));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let records = records.map_err(|e| anyhow::anyhow!(e))?.records;
+    // Each unit's wall time is on every record made from it.
+    let mut per_scenario: BTreeMap<u32, BTreeMap<u8, f64>> = BTreeMap::new();
+    for r in &records {
+        if let Some(c) = r.cost {
+            let t = per_scenario.entry(r.scenario).or_default().entry(r.video_level).or_default();
+            *t = t.max(c.wall_s);
+        }
+    }
+    let mut seconds = Vec::new();
+    for id in &sample {
+        let levels = per_scenario.get(id).cloned().unwrap_or_default();
+        let total: f64 = levels.values().sum();
+        let each: Vec<String> = levels.iter().map(|(l, t)| format!("level {l} {t:.1} s")).collect();
+        crate::cli::emit(&format!("scenario {id}: {} ({})\n", hms(total), each.join(", ")))?;
+        seconds.push(total);
+    }
+    let first = seconds.first().copied().unwrap_or(0.0);
+    let later = if seconds.len() > 1 {
+        seconds[1..].iter().sum::<f64>() / (seconds.len() - 1) as f64
+    } else {
+        first
+    };
+    let n = p.scenario_ids.len();
+    let episodes = (first + later * n.saturating_sub(1) as f64) / setup.jobs as f64;
     let training = if p.models.contains(&Model::Lstm) {
-        per_scenario * f64::from(p.lstm.train_scenarios) / setup.jobs as f64
+        later * f64::from(p.lstm.train_scenarios) / setup.jobs as f64
     } else {
         0.0
     };
     crate::cli::emit(&format!(
-        "estimate: {} scenarios x {} levels with {} job(s): episodes and observers about {}, \
-         LSTM training episodes at most {} (they need no observers), plus {} epochs of training\n",
-        p.scenario_ids.len(),
+        "estimate: {n} scenarios x {} levels with {} job(s): episodes and observers about {} \
+         (the first scenario {}, each later one {}), LSTM training episodes at most {} \
+         (they need no observers), plus {} epochs of training\n",
         p.video_levels.len(),
         setup.jobs,
         hms(episodes),
+        hms(first),
+        hms(later),
         hms(training),
         p.lstm.epochs
     ))?;

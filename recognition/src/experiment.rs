@@ -114,14 +114,21 @@ impl Unit {
     }
 }
 
-/// The order units are worked in: the `first` ids, then, as Yellow's types
-/// come in blocks of 36 ids, one id from each block in turn, so a partial
-/// run covers every type.
-fn unit_order(scenarios: &[Numbered], levels: &[u8], first: &[u32]) -> Vec<Unit> {
-    let mut sorted: Vec<&Numbered> = scenarios.iter().collect();
-    sorted.sort_by_key(|s| (!first.contains(&s.id), (s.id.saturating_sub(1)) % 36, s.id));
+/// The order scenarios are worked in: the `first` ids, then, as Yellow's
+/// types come in blocks of 36 ids, one id from each block in turn, so a
+/// partial run covers every type.
+pub fn scenario_order(ids: &[u32], first: &[u32]) -> Vec<u32> {
+    let mut sorted = ids.to_vec();
+    sorted.sort_by_key(|&id| (!first.contains(&id), (id.saturating_sub(1)) % 36, id));
     sorted
+}
+
+/// The units of `scenarios` in [`scenario_order`], each scenario's levels together.
+fn unit_order(scenarios: &[Numbered], levels: &[u8], first: &[u32]) -> Vec<Unit> {
+    let ids: Vec<u32> = scenarios.iter().map(|s| s.id).collect();
+    scenario_order(&ids, first)
         .into_iter()
+        .filter_map(|id| scenarios.iter().find(|s| s.id == id))
         .flat_map(|s| {
             levels.iter().map(move |&video_level| Unit {
                 scenario: s.clone(),

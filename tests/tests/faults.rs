@@ -226,7 +226,7 @@ fn a_run_whose_shell_exits_keeps_running() {
     let started = Instant::now();
     loop {
         let printed = std::fs::read_to_string(&log).unwrap_or_default();
-        if printed.contains("episode complete") {
+        if printed.contains("lsmdp run: done:") {
             break;
         }
         assert!(
