@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use agents::args::PlannerArgs;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -386,7 +386,11 @@ fn dry_run(setup: &Setup, solvers: &experiment::SolverFactory) -> anyhow::Result
     let mut per_scenario: BTreeMap<u32, BTreeMap<u8, f64>> = BTreeMap::new();
     for r in &records {
         if let Some(c) = r.cost {
-            let t = per_scenario.entry(r.scenario).or_default().entry(r.video_level).or_default();
+            let t = per_scenario
+                .entry(r.scenario)
+                .or_default()
+                .entry(r.video_level)
+                .or_default();
             *t = t.max(c.wall_s);
         }
     }
