@@ -1,7 +1,8 @@
 //! Plots: Fig. 4-style belief curves (each goal's interaction posterior over
-//! time) and a confusion matrix per model. Each plot is drawn once as a list
-//! of shapes, then written as SVG (with its text) and PNG (the same shapes,
-//! rasterised with `image`; text is left to the SVG).
+//! time, with the paper's digitized curves as markers where it has them)
+//! and a confusion matrix per model. Each plot is drawn once as a list of
+//! shapes, then written as SVG and PNG (the same shapes, rasterised with
+//! `image`, text in the 3×5 pixel font of `inspect::font`, scaled).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -10,6 +11,7 @@ use image::{Rgb, RgbImage};
 
 use crate::protocol::{Model, TYPES};
 use crate::record::Record;
+use crate::summary::{PAPER_FIG4, PAPER_FIG4_EVERY, PaperCurve};
 
 /// The curve colours of the five types: cooperation blue, conflict olive,
 /// competition green, coercion red, exchange orange.
@@ -166,7 +168,33 @@ impl Drawing {
                         }
                     }
                 }
-                Shape::Text { .. } => {}
+                Shape::Text { at, text, size, anchor } => {
+                    let scale = (size / 6.0).round().max(1.0);
+                    let width = inspect::font::text_width(text) as f64 * scale;
+                    let left = match *anchor {
+                        "middle" => at.0 - width / 2.0,
+                        "end" => at.0 - width,
+                        _ => at.0,
+                    };
+                    let top = at.1 - inspect::font::HEIGHT as f64 * scale;
+                    for (i, c) in text.chars().enumerate() {
+                        let Some(rows) = inspect::font::glyph(c) else { continue };
+                        let x0 = left + (i * inspect::font::ADVANCE) as f64 * scale;
+                        for (r, row) in rows.iter().enumerate() {
+                            for (k, ink) in row.chars().enumerate() {
+                                if ink != '#' {
+                                    continue;
+                                }
+                                for dy in 0..scale as usize {
+                                    for dx in 0..scale as usize {
+                                        let x = x0 + k as f64 * scale + dx as f64;
+                                        put(x, top + r as f64 * scale + dy as f64, [0, 0, 0]);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
             }
         }
         img
@@ -197,7 +225,22 @@ pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), String> {
     let width = (margin + panels.len() as f64 * (pw + margin)) as u32;
     let height = (ph + 2.0 * margin + 40.0) as u32;
     let mut d = Drawing::new(width, height);
-    let steps = record.episode.steps.max(1) as f64;
+    // The paper's curves of this figure, if it is one of Fig. 4's.
+    let paper: Vec<&PaperCurve> = PAPER_FIG4
+        .iter()
+        .filter(|c| {
+            record.scenario == 77
+                && record.target == crate::protocol::Robot::Red
+                && record.model == Model::Lsmdp
+                && c.video_level == record.video_level
+        })
+        .collect();
+    let paper_end = paper
+        .iter()
+        .map(|c| c.values.len() as u32 * PAPER_FIG4_EVERY)
+        .max()
+        .unwrap_or(0);
+    let steps = record.episode.steps.max(paper_end).max(1) as f64;
     d.text(
         (f64::from(width) / 2.0, 18.0),
         format!(
@@ -249,16 +292,39 @@ pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), String> {
                 d.line(at(t as f64, pair[0][k]), at(t as f64 + 1.0, pair[1][k]), *colour, 2.0);
             }
         }
+        for curve in paper.iter().filter(|c| c.goal == goal.as_str()) {
+            let Some(k) = TYPES.iter().position(|t| t.name() == curve.kind) else {
+                continue;
+            };
+            for (i, &q) in curve.values.iter().enumerate().filter(|(_, q)| q.is_finite()) {
+                let (x, y) = at(f64::from((i as u32 + 1) * PAPER_FIG4_EVERY), q);
+                marker(&mut d, (x, y), COLOURS[k]);
+            }
+        }
     }
-    legend(&mut d, margin, f64::from(height) - 14.0);
+    legend(&mut d, margin, f64::from(height) - 14.0, !paper.is_empty());
     d.save(stem)
 }
 
-fn legend(d: &mut Drawing, x: f64, y: f64) {
+/// A hollow square at `at`: one point of the paper's curves.
+fn marker(d: &mut Drawing, at: (f64, f64), colour: [u8; 3]) {
+    let (x, y, r) = (at.0, at.1, 3.5);
+    d.line((x - r, y - r), (x + r, y - r), colour, 1.0);
+    d.line((x + r, y - r), (x + r, y + r), colour, 1.0);
+    d.line((x + r, y + r), (x - r, y + r), colour, 1.0);
+    d.line((x - r, y + r), (x - r, y - r), colour, 1.0);
+}
+
+fn legend(d: &mut Drawing, x: f64, y: f64, paper: bool) {
     for (k, kind) in TYPES.iter().enumerate() {
         let x = x + k as f64 * 110.0;
         d.rect((x, y - 9.0), (14.0, 8.0), COLOURS[k]);
         d.text((x + 18.0, y), kind.name(), 11.0, "start");
+    }
+    if paper {
+        let x = x + TYPES.len() as f64 * 110.0;
+        marker(d, (x + 7.0, y - 5.0), [0, 0, 0]);
+        d.text((x + 18.0, y), "paper Fig. 4 (digitized)", 11.0, "start");
     }
 }
 

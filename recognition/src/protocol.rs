@@ -272,7 +272,9 @@ pub struct Protocol {
     pub ip_variant: IpVariant,
     /// An episode ends by this tick if no early end came first.
     pub max_steps: u32,
-    /// The early ends of the episodes (`world::end`).
+    /// The early ends of the episodes (`world::end`); protocols written
+    /// before the rule ended episodes only when their goals were done.
+    #[serde(default = "goals_done_only")]
     pub end_rule: world::EndRule,
     /// The base seed of the episodes' clash draws.
     pub seed: u64,
@@ -298,6 +300,13 @@ pub struct Protocol {
     pub goals: Vec<String>,
     /// [`CHECKPOINTS`].
     pub checkpoints: Vec<f64>,
+}
+
+fn goals_done_only() -> world::EndRule {
+    world::EndRule {
+        goals_done: true,
+        settle_ticks: 0,
+    }
 }
 
 impl Protocol {

@@ -192,6 +192,15 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
             .collect();
         let _ = writeln!(md, "| {level} | {target} | {} | {} |", model.name(), cells.join(" | "));
     }
+    let _ = writeln!(md, "\n## The paper's claims (readout `{}`)\n", headline_readout.name());
+    for c in &summary.claims {
+        let verdict = match c.held {
+            Some(true) => "held",
+            Some(false) => "not held",
+            None => "cannot say",
+        };
+        let _ = writeln!(md, "- **{verdict}**: {} — ours: {}", c.claim, c.ours);
+    }
     let _ = writeln!(md, "\n## What a model-based observer cannot tell apart\n");
     for (level, classes) in &summary.identical_classes {
         let text: Vec<String> = classes.iter().map(|c| c.join(" = ")).collect();

@@ -33,6 +33,78 @@ pub const PAPER_PER_GOAL: [[[f64; 3]; 2]; 5] = [
     [[0.671, 0.651, 0.686], [0.711, 0.632, 0.700]],
 ];
 
+/// One curve of the paper's Fig. 4 (scenario 77, Yellow's belief about
+/// Red), digitized (RECOGNITION.md §6, ±0.03): its video level, goal
+/// panel, type, and the posterior at t = 4, 8, 12, … (NaN where the
+/// curves overlap and cannot be read).
+pub struct PaperCurve {
+    /// The video level, 2 or 3.
+    pub video_level: u8,
+    /// The panel's grounding goal.
+    pub goal: &'static str,
+    /// The interaction type.
+    pub kind: &'static str,
+    /// Values every [`PAPER_FIG4_EVERY`] ticks from t = [`PAPER_FIG4_EVERY`].
+    pub values: &'static [f64],
+}
+
+/// The ticks between two digitized points of [`PAPER_FIG4`].
+pub const PAPER_FIG4_EVERY: u32 = 4;
+
+const OVERLAP: f64 = f64::NAN;
+
+/// The paper's Fig. 4 curves that can be read off the figure.
+pub const PAPER_FIG4: [PaperCurve; 8] = [
+    PaperCurve {
+        video_level: 2,
+        goal: "water_tree",
+        kind: "cooperation",
+        values: &[0.27, 0.23, OVERLAP, 0.22, 0.66, 0.74, 0.86],
+    },
+    PaperCurve {
+        video_level: 2,
+        goal: "water_tree",
+        kind: "competition",
+        values: &[0.23, 0.16, 0.52, 0.42, 0.14, 0.10, OVERLAP],
+    },
+    PaperCurve {
+        video_level: 2,
+        goal: "log_saw",
+        kind: "cooperation",
+        values: &[0.27, 0.63, 0.22, 0.05, 0.04, 0.03, 0.10],
+    },
+    PaperCurve {
+        video_level: 2,
+        goal: "log_saw",
+        kind: "exchange",
+        values: &[0.17, 0.08, 0.55, 0.68, 0.78, 0.75, 0.74],
+    },
+    PaperCurve {
+        video_level: 3,
+        goal: "water_tree",
+        kind: "cooperation",
+        values: &[0.24, 0.18, OVERLAP, 0.19, 0.18, 0.34, 0.74, 0.70, 0.33, 0.25, 0.22],
+    },
+    PaperCurve {
+        video_level: 3,
+        goal: "water_tree",
+        kind: "competition",
+        values: &[0.18, 0.20, 0.15, 0.17, 0.16, 0.40, 0.08, 0.12, 0.18, 0.15, 0.19],
+    },
+    PaperCurve {
+        video_level: 3,
+        goal: "log_saw",
+        kind: "exchange",
+        values: &[0.24, 0.20, 0.38, 0.68, 0.78, 0.72, 0.52, 0.36, 0.20, 0.12, 0.18],
+    },
+    PaperCurve {
+        video_level: 3,
+        goal: "log_saw",
+        kind: "conflict",
+        values: &[0.23, 0.17, 0.11, 0.08, 0.11, 0.13, 0.10, 0.18, 0.17, 0.43, 0.45],
+    },
+];
+
 /// The scoring choices, which `--table-only` may change without new records.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScoringChoice {
@@ -138,8 +210,118 @@ pub struct Summary {
     pub coverage: BTreeMap<String, [usize; 2]>,
     /// The paper's numbers.
     pub paper: PaperNumbers,
+    /// The paper's claims, checked against these records at the headline readout.
+    #[serde(default)]
+    pub claims: Vec<Claim>,
     /// What it cost.
     pub cost: CostTotals,
+}
+
+/// One of the paper's claims about Table 1, and whether ours bears it out.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Claim {
+    /// A short name.
+    pub id: String,
+    /// The claim, in words.
+    pub claim: String,
+    /// Whether it held; `None` when the records cannot say (a model or type missing).
+    pub held: Option<bool>,
+    /// Our figures behind the verdict.
+    pub ours: String,
+}
+
+/// The per-type macro accuracies of `model` at `readout`, in [`TYPES`]
+/// order, if every type has a scored slot.
+fn per_type(table: &[TypeRow], model: Model, readout: Readout) -> Option<[f64; 5]> {
+    let mut out = [0.0; 5];
+    for (k, kind) in TYPES.iter().enumerate() {
+        let row = table
+            .iter()
+            .find(|r| r.model == model && r.readout == readout && r.kind == kind.name() && r.n > 0)?;
+        out[k] = row.macro_acc;
+    }
+    Some(out)
+}
+
+/// Pearson's correlation of two equally long series (`None` if one is flat).
+pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let (va, vb): (f64, f64) = (
+        a.iter().map(|x| (x - ma).powi(2)).sum(),
+        b.iter().map(|y| (y - mb).powi(2)).sum(),
+    );
+    (va > 0.0 && vb > 0.0).then(|| cov / (va * vb).sqrt())
+}
+
+/// The paper's claims about Table 1 against `table` at `readout`: LSMDP's
+/// mean above IP's; LSMDP at least 0.1 above IP on competition, coercion
+/// and exchange; the LSTM lowest; and which model's per-type accuracies
+/// follow the human column (Pearson's r, beside the paper's own).
+pub fn claims(table: &[TypeRow], readout: Readout) -> Vec<Claim> {
+    let models = [Model::Lsmdp, Model::Ip, Model::Lstm].map(|m| per_type(table, m, readout));
+    let mean = |v: &[f64; 5]| v.iter().sum::<f64>() / 5.0;
+    let human: Vec<f64> = PAPER_TABLE1.iter().map(|row| row[0]).collect();
+    let mut out = Vec::new();
+    let (lsmdp, ip, lstm) = (models[0], models[1], models[2]);
+    out.push(Claim {
+        id: "lsmdp_mean_above_ip".into(),
+        claim: "LSMDP's mean accuracy is above IP's (paper: 0.719 vs 0.532)".into(),
+        held: lsmdp.zip(ip).map(|(l, i)| mean(&l) > mean(&i)),
+        ours: match lsmdp.zip(ip) {
+            Some((l, i)) => format!("LSMDP {:.3}, IP {:.3}", mean(&l), mean(&i)),
+            None => "LSMDP or IP lacks a type".into(),
+        },
+    });
+    for (k, kind) in TYPES.iter().enumerate().filter(|(k, _)| *k >= 2) {
+        let paper = PAPER_TABLE1[k];
+        out.push(Claim {
+            id: format!("lsmdp_ip_gap_{}", kind.name()),
+            claim: format!(
+                "on {}, LSMDP is at least 0.1 above IP (paper: {:.3} vs {:.3})",
+                kind.name(),
+                paper[1],
+                paper[2]
+            ),
+            held: lsmdp.zip(ip).map(|(l, i)| l[k] >= i[k] + 0.1),
+            ours: match lsmdp.zip(ip) {
+                Some((l, i)) => format!("LSMDP {:.3}, IP {:.3}", l[k], i[k]),
+                None => "LSMDP or IP lacks a type".into(),
+            },
+        });
+    }
+    out.push(Claim {
+        id: "lstm_lowest".into(),
+        claim: "the LSTM's mean is the lowest of the three (paper: 0.302)".into(),
+        held: match (lsmdp, ip, lstm) {
+            (Some(l), Some(i), Some(c)) => Some(mean(&c) < mean(&l).min(mean(&i))),
+            _ => None,
+        },
+        ours: match lstm {
+            Some(c) => format!("LSTM {:.3}", mean(&c)),
+            None => "no LSTM row for every type".into(),
+        },
+    });
+    let r = models.map(|m| m.and_then(|v| pearson(&v, &human)));
+    let paper_r = [1, 2, 3].map(|c| pearson(&PAPER_TABLE1.map(|row| row[c]), &human));
+    let show = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.2}"));
+    out.push(Claim {
+        id: "human_correlation".into(),
+        claim: format!(
+            "LSMDP's per-type accuracies follow the human column more closely than IP's and the LSTM's \
+             (Pearson r, paper: LSMDP {}, IP {}, LSTM {})",
+            show(paper_r[0]),
+            show(paper_r[1]),
+            show(paper_r[2])
+        ),
+        held: match r {
+            [Some(l), i, c] => Some(i.is_none_or(|i| l > i) && c.is_none_or(|c| l > c)),
+            _ => None,
+        },
+        ours: format!("LSMDP {}, IP {}, LSTM {}", show(r[0]), show(r[1]), show(r[2])),
+    });
+    out
 }
 
 /// Checks every record's truth against its scenario.
@@ -202,6 +384,7 @@ pub fn summarize(records: &[Record], protocol: &Protocol, scoring: &ScoringChoic
         }
     }
     cost.wall_s = walls.values().sum();
+    let table = score::type_rows(scored.iter());
     Summary {
         schema: SUMMARY_SCHEMA.to_string(),
         protocol: SummaryProtocol {
@@ -210,7 +393,8 @@ pub fn summarize(records: &[Record], protocol: &Protocol, scoring: &ScoringChoic
             hash: protocol.hash(),
         },
         cells: score::cells(&scored),
-        table: score::type_rows(scored.iter()),
+        claims: claims(&table, scoring.headline_readout),
+        table,
         breakdown: score::breakdown(&scored),
         identical_classes,
         none_slots: score::none_slots(records),

@@ -69,3 +69,44 @@ fn level_one_cannot_tell_conflict_from_competition_nor_exchange_from_none() {
         vec![vec![Cooperation, Conflict, Competition, Coercion, Exchange, None]]
     );
 }
+
+#[test]
+fn the_papers_claims_are_checked_against_the_table() {
+    use recognition::protocol::{Model, Readout, TYPES};
+    use recognition::score::TypeRow;
+    use recognition::summary::{claims, pearson};
+    assert!((pearson(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]).unwrap() - 1.0).abs() < 1e-12);
+    assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]).unwrap() + 1.0).abs() < 1e-12);
+    assert_eq!(pearson(&[1.0, 1.0], &[1.0, 2.0]), Option::None);
+    let rows = |model: Model, acc: [f64; 5]| -> Vec<TypeRow> {
+        TYPES
+            .iter()
+            .zip(acc)
+            .map(|(k, a)| TypeRow {
+                model,
+                readout: Readout::Reveal,
+                kind: k.name().to_string(),
+                n: 10,
+                macro_acc: a,
+                pooled: a,
+                soft_macro: a,
+            })
+            .collect()
+    };
+    // The paper's own columns bear out every claim.
+    let mut table = rows(Model::Lsmdp, [0.761, 0.712, 0.659, 0.784, 0.681]);
+    table.extend(rows(Model::Ip, [0.742, 0.717, 0.431, 0.323, 0.446]));
+    table.extend(rows(Model::Lstm, [0.521, 0.459, 0.278, 0.172, 0.081]));
+    let found = claims(&table, Readout::Reveal);
+    assert_eq!(found.len(), 6);
+    assert!(found.iter().all(|c| c.held == Some(true)), "{found:#?}");
+    // IP as good as LSMDP on exchange breaks that claim alone.
+    let mut table = rows(Model::Lsmdp, [0.761, 0.712, 0.659, 0.784, 0.681]);
+    table.extend(rows(Model::Ip, [0.742, 0.717, 0.431, 0.323, 0.681]));
+    let found = claims(&table, Readout::Reveal);
+    let held: Vec<_> = found.iter().map(|c| (c.id.as_str(), c.held)).collect();
+    assert!(held.contains(&("lsmdp_ip_gap_exchange", Some(false))), "{held:?}");
+    assert!(held.contains(&("lsmdp_ip_gap_coercion", Some(true))), "{held:?}");
+    // No LSTM rows: that claim cannot be judged.
+    assert!(held.contains(&("lstm_lowest", Option::None)), "{held:?}");
+}
