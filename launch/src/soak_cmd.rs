@@ -20,7 +20,7 @@ pub(crate) struct SoakArgs {
     /// Episodes to run, one process killed in each.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     episodes: u32,
-    /// The episode [default: the tiny world, levels 1,0, 20 ticks].
+    /// The episode [default: the tiny world, levels 1,0, at most 20 ticks].
     #[command(flatten)]
     episode: EpisodeArgs,
     /// The seed of the kill moments [default: from the clock].
@@ -78,7 +78,8 @@ pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
     args.episode.layout.get_or_insert_with(|| "tiny".into());
     args.episode.levels.get_or_insert([1, 0]);
     args.episode.ticks.get_or_insert(20);
-    let episode = args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
+    // Bad episode flags are refused before anything starts.
+    args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let exe = std::env::current_exe()?;
     let reference = args.out.join("undisturbed.jsonl");
@@ -100,11 +101,13 @@ pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
             .map_or(1, |d| d.as_nanos() as u64)
     });
     let mut moments = world::Draws::new(kill_seed);
+    // The ticks the undisturbed episode played: the end rule may end it before --ticks.
+    let played = reference.len().saturating_sub(1) as u32;
     let mut runs = Vec::new();
     for k in 0..args.episodes {
         let victim = VICTIMS[moments.below(4) as usize];
         // In the first half, so the kill lands mid-episode.
-        let tick = 1 + moments.below(u64::from(episode.ticks / 2)) as u32;
+        let tick = 1 + moments.below(u64::from((played / 2).max(1))) as u32;
         // Up to a millisecond into it: a tick of the tiny world takes about that.
         let delay = Duration::from_micros(moments.below(1000));
         let report = one_episode(&exe, &args, k, victim, tick, delay, &reference)?;
@@ -121,7 +124,7 @@ pub(crate) fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
             match report.recovery_ms {
                 Some(ms) => format!(", recovered in {ms:.0} ms"),
                 // The kill, on its way, came after the world's last tick: nothing was left to do.
-                None if report.at_tick >= episode.ticks => ", killed after the last tick".to_string(),
+                None if report.at_tick >= played => ", killed after the last tick".to_string(),
                 None => String::new(),
             }
         ))?;
