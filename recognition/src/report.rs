@@ -201,6 +201,27 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
         };
         let _ = writeln!(md, "- **{verdict}**: {} — ours: {}", c.claim, c.ours);
     }
+    let _ = writeln!(
+        md,
+        "\n## Episode lengths (ticks: min / median / mean / max)\n\n\
+         | video level | episodes | ours | paper's videos | goals_done | settled | max_ticks |\n\
+         |---|---|---|---|---|---|---|"
+    );
+    let four = |v: &[f64; 4]| format!("{:.0} / {:.1} / {:.1} / {:.0}", v[0], v[1], v[2], v[3]);
+    for e in &summary.episodes {
+        let count = |k: &str| e.ends.get(k).copied().unwrap_or(0);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            e.video_level,
+            e.n,
+            four(&e.ticks),
+            e.paper_ticks.as_ref().map_or("–".to_string(), four),
+            count("goals_done"),
+            count("settled"),
+            count("max_ticks")
+        );
+    }
     let _ = writeln!(md, "\n## What a model-based observer cannot tell apart\n");
     for (level, classes) in &summary.identical_classes {
         let text: Vec<String> = classes.iter().map(|c| c.join(" = ")).collect();

@@ -213,8 +213,71 @@ pub struct Summary {
     /// The paper's claims, checked against these records at the headline readout.
     #[serde(default)]
     pub claims: Vec<Claim>,
+    /// The episodes' lengths and end reasons per video level, beside the
+    /// paper's video lengths.
+    #[serde(default)]
+    pub episodes: Vec<EpisodeLengths>,
     /// What it cost.
     pub cost: CostTotals,
+}
+
+/// The paper's video lengths in ticks (T = states − 1; RECOGNITION.md §2,
+/// read off the site's videos) per video level 0..3: min, median, mean, max.
+pub const PAPER_VIDEO_TICKS: [[f64; 4]; 4] = [
+    [12.0, 15.0, 15.4, 21.0],
+    [9.0, 28.5, 31.8, 94.0],
+    [12.0, 30.0, 31.4, 65.0],
+    [22.0, 36.0, 37.5, 81.0],
+];
+
+/// How long the episodes of one video level ran, and why they ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeLengths {
+    /// The video level.
+    pub video_level: u8,
+    /// Episodes.
+    pub n: usize,
+    /// Ticks: min, median, mean, max.
+    pub ticks: [f64; 4],
+    /// Episodes per end reason (`goals_done`, `settled`, `max_ticks`).
+    pub ends: BTreeMap<String, usize>,
+    /// The paper's videos of this level, the same four figures.
+    pub paper_ticks: Option<[f64; 4]>,
+}
+
+/// Lengths and end reasons of the distinct episodes behind `records`.
+fn episode_lengths(records: &[Record]) -> Vec<EpisodeLengths> {
+    let mut by_level: BTreeMap<u8, BTreeMap<&str, (u32, world::EndReason)>> = BTreeMap::new();
+    for r in records {
+        by_level
+            .entry(r.video_level)
+            .or_default()
+            .insert(&r.episode.id, (r.episode.steps, r.episode.end));
+    }
+    by_level
+        .into_iter()
+        .map(|(video_level, episodes)| {
+            let mut ticks: Vec<f64> = episodes.values().map(|(t, _)| f64::from(*t)).collect();
+            ticks.sort_by(f64::total_cmp);
+            let n = ticks.len();
+            let median = if n % 2 == 1 {
+                ticks[n / 2]
+            } else {
+                (ticks[n / 2 - 1] + ticks[n / 2]) / 2.0
+            };
+            let mut ends = BTreeMap::new();
+            for (_, end) in episodes.values() {
+                *ends.entry(end.name().to_string()).or_default() += 1;
+            }
+            EpisodeLengths {
+                video_level,
+                n,
+                ticks: [ticks[0], median, ticks.iter().sum::<f64>() / n as f64, ticks[n - 1]],
+                ends,
+                paper_ticks: PAPER_VIDEO_TICKS.get(usize::from(video_level)).copied(),
+            }
+        })
+        .collect()
 }
 
 /// One of the paper's claims about Table 1, and whether ours bears it out.
@@ -394,6 +457,7 @@ pub fn summarize(records: &[Record], protocol: &Protocol, scoring: &ScoringChoic
         },
         cells: score::cells(&scored),
         claims: claims(&table, scoring.headline_readout),
+        episodes: episode_lengths(records),
         table,
         breakdown: score::breakdown(&scored),
         identical_classes,
