@@ -150,6 +150,12 @@ impl WorldState {
             reserved: [0; 3],
         }
     }
+
+    /// The same message marked as the episode's last: the end rule ended it
+    /// (at its horizon, [`WorldState::at`] marks it already).
+    pub fn last(self) -> WorldState {
+        WorldState { done: 1, ..self }
+    }
 }
 
 /// A robot's action for one tick.

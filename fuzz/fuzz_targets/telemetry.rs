@@ -66,6 +66,7 @@ fuzz_target!(|data: &[u8]| {
             },
             Solves::default(),
         ],
+        end: None,
     };
     let json = serde_json::to_string(&line).unwrap();
     let back = serde_json::from_str::<Tick>(&json).expect("every record line the world writes reads back");

@@ -74,7 +74,9 @@ impl RecordLines {
             }
         }
         let cut_line = whole.bytes < text.len();
-        let cut_short = (cut_line || whole.ticks.len() < planned).then(|| {
+        // An episode the end rule ended before its cap is whole.
+        let ended = whole.ticks.last().is_some_and(|t| t.end.is_some());
+        let cut_short = (cut_line || (!ended && whole.ticks.len() < planned)).then(|| {
             let line = whole.ticks.len() + 2;
             format!(
                 "{name}:{line}: cut short at tick {} of {planned}{}",

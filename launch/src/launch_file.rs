@@ -320,6 +320,11 @@ impl LaunchFile {
     pub fn check(&self) -> Result<(), String> {
         self.planner.check()?;
         self.pruning.check()?;
+        if self.episode.fixed_length && self.episode.settle_ticks.is_some() {
+            return Err(
+                "[episode]: settle_ticks and fixed_length cannot both be given: a fixed length never settles".into(),
+            );
+        }
         if self.deadline_ms == 0 {
             return Err("a deadline_ms of 0 leaves no robot time to answer".into());
         }

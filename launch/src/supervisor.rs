@@ -183,7 +183,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
     managed.sort_by_key(|m| m.spec.kind as u8);
     let mut console = Console::for_run(file, out)?;
     console.say(&format!(
-        "lsmdp run: {} on {}, levels {},{}, {} ticks; logs and record in {}\n",
+        "lsmdp run: {} on {}, levels {},{}, at most {} ticks; logs and record in {}\n",
         episode.scenario.name,
         episode.layout_origin,
         episode.scenario.robots[0].level,

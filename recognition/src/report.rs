@@ -11,7 +11,7 @@ const OURS: [&str; 9] = [
     "observer: a non-acting robot one level above the target in the other seat (matched); for Red it is Yellow's own recorded belief",
     "readouts: t_k = max(1, round_half_up(k·T/4)); the headline `reveal` is a slot's mean credit over the four",
     "ties: a top set within 1e-9 shares its credit (a uniform posterior scores 0.200)",
-    "episodes end when every goal of both robots was achieved once, else at --max-steps",
+    "episodes follow the project's end rule: when every goal of both robots was achieved once, when the state has not changed for --settle-ticks (5) ticks, else at --max-steps",
     "video levels: Yellow at L, Red at max(0, L−1); level-0 targets and none slots are not scored",
     "per type: the mean of its goal cells with n ≥ 1 (macro); pooled and soft are in summary.json",
     "IP: 18 flat hypotheses (goal pair × type), level-1 column rewards, ungrounded output",

@@ -293,15 +293,20 @@ pub struct Claim {
     pub ours: String,
 }
 
+/// The macro accuracy of `model` on type `k` at `readout`, if it has a scored slot.
+fn of_type(table: &[TypeRow], model: Model, readout: Readout, k: usize) -> Option<f64> {
+    table
+        .iter()
+        .find(|r| r.model == model && r.readout == readout && r.kind == TYPES[k].name() && r.n > 0)
+        .map(|r| r.macro_acc)
+}
+
 /// The per-type macro accuracies of `model` at `readout`, in [`TYPES`]
 /// order, if every type has a scored slot.
 fn per_type(table: &[TypeRow], model: Model, readout: Readout) -> Option<[f64; 5]> {
     let mut out = [0.0; 5];
-    for (k, kind) in TYPES.iter().enumerate() {
-        let row = table
-            .iter()
-            .find(|r| r.model == model && r.readout == readout && r.kind == kind.name() && r.n > 0)?;
-        out[k] = row.macro_acc;
+    for (k, v) in out.iter_mut().enumerate() {
+        *v = of_type(table, model, readout, k)?;
     }
     Some(out)
 }
@@ -328,6 +333,7 @@ pub fn claims(table: &[TypeRow], readout: Readout) -> Vec<Claim> {
     let human: Vec<f64> = PAPER_TABLE1.iter().map(|row| row[0]).collect();
     let mut out = Vec::new();
     let (lsmdp, ip, lstm) = (models[0], models[1], models[2]);
+    let pair = |k: usize| of_type(table, Model::Lsmdp, readout, k).zip(of_type(table, Model::Ip, readout, k));
     out.push(Claim {
         id: "lsmdp_mean_above_ip".into(),
         claim: "LSMDP's mean accuracy is above IP's (paper: 0.719 vs 0.532)".into(),
@@ -347,10 +353,10 @@ pub fn claims(table: &[TypeRow], readout: Readout) -> Vec<Claim> {
                 paper[1],
                 paper[2]
             ),
-            held: lsmdp.zip(ip).map(|(l, i)| l[k] >= i[k] + 0.1),
-            ours: match lsmdp.zip(ip) {
-                Some((l, i)) => format!("LSMDP {:.3}, IP {:.3}", l[k], i[k]),
-                None => "LSMDP or IP lacks a type".into(),
+            held: pair(k).map(|(l, i)| l >= i + 0.1),
+            ours: match pair(k) {
+                Some((l, i)) => format!("LSMDP {l:.3}, IP {i:.3}"),
+                None => format!("LSMDP or IP has no {} slot", kind.name()),
             },
         });
     }

@@ -97,6 +97,10 @@ fn a_world_killed_before_the_robots_settle_ends_where_play_does() {
             lines[..lines.len() - 1].iter().all(|t| t.get("end").is_none()),
             "{what}"
         );
+        // The last state said the episode was over, so no robot acted on it.
+        let world_log = std::fs::read_to_string(out.join("world.log")).unwrap();
+        let after_the_end = format!("tick {0} is not the one being played ({0})", lines.len());
+        assert!(!world_log.contains(&after_the_end), "{what}: {world_log}");
     }
 }
 

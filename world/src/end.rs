@@ -187,7 +187,7 @@ impl EndWatch {
     pub fn describe(&self, scenario: &Scenario) -> String {
         let why = match self.ended {
             Some(EndReason::GoalsDone) => "every goal done".to_string(),
-            Some(EndReason::Settled) => format!("settled (no change for {} ticks)", self.rule.settle_ticks),
+            Some(EndReason::Settled) => format!("settled (no change for {})", ticks(self.rule.settle_ticks)),
             Some(EndReason::MaxTicks) => "tick cap".to_string(),
             None => "not over".to_string(),
         };
@@ -242,6 +242,11 @@ impl EndWatch {
             });
         }
     }
+}
+
+/// `1 tick`, `5 ticks`.
+fn ticks(n: u32) -> String {
+    format!("{n} tick{}", if n == 1 { "" } else { "s" })
 }
 
 /// The robot that moved `goal`'s object from `before` to `after`: the one

@@ -89,14 +89,14 @@ pub struct EpisodeArgs {
     /// Reasoning levels of yellow and red, each 0..3 [default: the scenario's, 2,1 for paper scenarios].
     #[cfg_attr(feature = "cli", arg(long, value_name = "LY,LR", value_parser = parse_levels))]
     pub levels: Option<[u8; 2]>,
-    /// Ticks to run [default: the scenario's horizon, 40].
+    /// Ticks to run at most (the end rule may end the episode sooner) [default: the scenario's horizon, 40].
     #[cfg_attr(feature = "cli", arg(long, value_name = "T", value_parser = clap::value_parser!(u32).range(1..)))]
     pub ticks: Option<u32>,
     /// The seed of the world's clash draws.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = DEFAULT_SEED))]
     #[serde(default = "default_seed")]
     pub seed: u64,
-    /// End the episode once the state has not changed for K ticks, 0 for never [default: 5].
+    /// End the episode once the state has not changed for K ticks, 0 for never (it also ends once every goal of both robots was achieved) [default: 5].
     #[cfg_attr(feature = "cli", arg(long, value_name = "K"))]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settle_ticks: Option<u32>,
@@ -153,6 +153,9 @@ pub struct ResolvedEpisode {
 impl EpisodeArgs {
     /// Loads the scenario and layout these flags name.
     pub fn resolve(&self) -> Result<ResolvedEpisode, Box<dyn std::error::Error + Send + Sync>> {
+        if self.fixed_length && self.settle_ticks.is_some() {
+            return Err("settle_ticks and fixed_length cannot both be given: a fixed length never settles".into());
+        }
         let mut scenario = match &self.scenario_file {
             Some(path) => crate::Scenario::load(path)?,
             None => crate::scenario::paper_scenario(self.scenario.unwrap_or(DEFAULT_SCENARIO))?,

@@ -306,6 +306,12 @@ impl WholeRecord {
             if tick.tick as usize != k {
                 return Err(format!("{name}:{}: tick {} where {k} was due", k + 2, tick.tick));
             }
+            if record.ticks.last().is_some_and(|t: &Tick| t.end.is_some()) {
+                return Err(format!(
+                    "{name}:{}: tick {k} follows the tick the episode ended at",
+                    k + 2
+                ));
+            }
             record.ticks.push(tick);
             record.bytes += line.len();
         }

@@ -143,7 +143,10 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let mut played: Option<Played> = None;
     for tick in recorded.len() as u32..=episode.ticks {
         let done = end.ended().is_some();
-        let message = WorldState::at(tick, episode.ticks, layout.state_flat(&world.state()), previous);
+        let mut message = WorldState::at(tick, episode.ticks, layout.state_flat(&world.state()), previous);
+        if done {
+            message = message.last();
+        }
         bus.send(&states, message, "lsmdp/world/state")?;
         let waiting = Waiting {
             tick,
