@@ -49,7 +49,7 @@ export LSMDP_FUZZ_FLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-
 -Cllvm-args=-sanitizer-coverage-trace-compares -Cllvm-args=-sanitizer-coverage-stack-depth \
 -Cllvm-args=-simplifycfg-branch-fold-threshold=0 --cfg fuzzing"
 # The crates fuzz/Cargo.toml optimises.
-export LSMDP_FUZZ_CRATES="world agents solver launch bus_schemas toml toml_parser toml_datetime serde_spanned \
+export LSMDP_FUZZ_CRATES="world agents solver runtime bench bus_schemas toml toml_parser toml_datetime serde_spanned \
 winnow serde_json csv csv_core memchr serde_core itoa ryu zmij lsmdp_fuzz $(echo $all)"
 export RUSTC_WRAPPER="$PWD/fuzz/rustc-wrapper.sh"
 bins=()
@@ -77,9 +77,9 @@ seed() {
 }
 seed layout scenarios/layouts/*.toml
 seed scenario scenarios/examples/*.toml
-seed plan launch/examples/plans/*.toml
-seed launch_file launch/examples/*.toml
-seed record launch/tests/data/tiny-record.jsonl
+seed plan examples/plans/*.toml
+seed launch_file examples/*.toml
+seed record cli/tests/data/tiny-record.jsonl
 mkdir -p "$work/seeds/paper_csv"
 head -n 6 scenarios/paper-180.csv >"$work/seeds/paper_csv/head.csv"
 (head -n 1 scenarios/paper-180.csv && tail -n 5 scenarios/paper-180.csv) >"$work/seeds/paper_csv/tail.csv"

@@ -139,6 +139,16 @@ impl PlannerArgs {
             .map_or(DEFAULT_BUDGET_BYTES, |m| usize::try_from(m << 20).unwrap_or(usize::MAX))
     }
 
+    /// An in-process solver for `layout` on the chosen backend (`play`,
+    /// `solve`, the benchmarks).
+    pub fn local_solver(
+        &self,
+        layout: &world::Layout,
+    ) -> Result<solver::Solver<Box<dyn solver::Backend>>, solver::SolveError> {
+        let backend = solver::open_backend(self.backend, layout, self.backend_options())?;
+        Ok(solver::Solver::new(backend, self.cache_bytes()))
+    }
+
     /// What the solver may use of the machine, by these flags.
     pub fn backend_options(&self) -> BackendOptions {
         BackendOptions {

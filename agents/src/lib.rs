@@ -5,11 +5,13 @@
 
 pub mod args;
 pub mod belief;
+#[cfg(feature = "process")]
 pub mod bus_solver;
 pub mod hypothesis;
 pub mod plan;
 pub mod play;
 pub mod social;
+#[cfg(feature = "process")]
 pub mod wire;
 
 pub use belief::{BeliefNode, Marginals};

@@ -40,7 +40,7 @@ pub(crate) fn next_round(
         return Ok(false);
     }
     while let Some(c) = commands.receive().map_err(receive_failed)? {
-        if bus.obeys(&c) && c.command == bus_schemas::Command::STOP {
+        if bus.obeys(&c) && c.kind() == Some(bus_schemas::CommandKind::Stop) {
             eprintln!("lsmdp-bridge: stop");
             return Ok(false);
         }

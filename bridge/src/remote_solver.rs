@@ -16,7 +16,8 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    ActiveSolve, Bus, FALLBACK_POLL, HostReport, MAX_BATCH, Pub, Role, SolveRequestMsg, SolveResultMsg, SolverStatsMsg,
+    ActiveSolve, Bus, FALLBACK_POLL, HostEvent, HostReport, MAX_BATCH, Pub, Role, SolveRequestMsg, SolveResultMsg,
+    SolverStatsMsg,
 };
 use zenoh::Wait;
 use zenoh::query::{ConsolidationMode, Reply};
@@ -222,7 +223,7 @@ impl Run<'_> {
                 if let (Some(host), Some(stats)) = (self.hosts.get_mut(zid), stats) {
                     host.queued = stats.queued;
                     if host.clients > 0 {
-                        self.bus.send(&self.stats_out, stats, "lsmdp/solver/stats")?;
+                        self.bus.send(&self.stats_out, stats)?;
                     }
                 }
             }
@@ -247,7 +248,7 @@ impl Run<'_> {
         if let Some(why) = refusal {
             let line = format!("refused solver host {}: {why}", token.describe());
             eprintln!("lsmdp-bridge: {line}");
-            self.report(HostReport::REFUSED, &token, 0);
+            self.report(HostEvent::Refused, &token, 0);
             self.refused.push(line);
             return;
         }
@@ -255,7 +256,7 @@ impl Run<'_> {
             return; // announced again: it keeps its robots
         }
         eprintln!("lsmdp-bridge: solver host {} joined", token.describe());
-        self.report(HostReport::JOINED, &token, 0);
+        self.report(HostEvent::Joined, &token, 0);
         let order = self.next_id;
         self.next_id += 1;
         self.hosts.insert(
@@ -292,15 +293,15 @@ impl Run<'_> {
             "lsmdp-bridge: solver host {} is gone; it served {moved} of this run's robots, {whither}",
             token.describe()
         );
-        self.report(HostReport::LOST, token, moved as u32);
+        self.report(HostEvent::Lost, token, moved as u32);
         if self.hosts.is_empty() {
             self.without_host = Instant::now();
         }
     }
 
-    fn report(&self, event: u32, token: &HostToken, clients: u32) {
+    fn report(&self, event: HostEvent, token: &HostToken, clients: u32) {
         let report = HostReport::new(event, &token.describe(), clients);
-        let _ = self.bus.send(&self.reports, report, "lsmdp/bridge/hosts");
+        let _ = self.bus.send(&self.reports, report);
     }
 
     /// An answer (or a refusal) from a host for query `id`.

@@ -67,18 +67,15 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
     }
 }
 
-/// Checks one endpoint as `--listen` and `--solver` take it: `tcp/HOST:PORT`
-/// (or another Zenoh transport this build has).
+/// Checks one endpoint as `--listen` and `--solver` take it
+/// ([`bus_schemas::endpoint`]'s grammar), and that this build carries its
+/// transport.
 pub fn parse_endpoint(text: &str) -> Result<String, String> {
-    let endpoint: zenoh::config::EndPoint = text
-        .parse()
-        .map_err(|e| format!("`{text}` is not a Zenoh endpoint such as tcp/127.0.0.1:7447: {e}"))?;
-    match endpoint.protocol().as_str() {
-        "tcp" => Ok(text.to_string()),
-        "tls" if cfg!(feature = "tls") => Ok(text.to_string()),
-        "tls" => Err(format!(
+    let endpoint = bus_schemas::endpoint::parse_endpoint(text).map_err(|e| e.to_string())?;
+    match endpoint.split_once('/') {
+        Some(("tls", _)) if !cfg!(feature = "tls") => Err(format!(
             "`{text}`: this build has no TLS (build lsmdp-bridge with --features bridge/tls)"
         )),
-        other => Err(format!("`{text}`: this build carries tcp and tls, not {other}")),
+        _ => Ok(endpoint),
     }
 }

@@ -119,7 +119,7 @@ mod tests {
     use crate::SCHEMA_VERSION;
 
     fn report(n: u32) -> HostReport {
-        HostReport::new(HostReport::JOINED, "gpu-1 (zenoh id 1f)", n)
+        HostReport::new(crate::HostEvent::Joined, "gpu-1 (zenoh id 1f)", n)
     }
 
     #[test]

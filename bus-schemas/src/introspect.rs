@@ -6,10 +6,8 @@
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
-use crate::services::{
-    BusError, COMMAND, HELLO, Ipc, SOLVE, SOLVER_STATS, TABLE, WAKE, WORLD_STATE, action, fail, is_run_file,
-    owned_file, run_config, telemetry,
-};
+use crate::services::names::{self, SOLVE, TABLE, WAKE};
+use crate::services::{BusError, Ipc, fail, is_run_file, owned_file, run_config};
 
 /// A published topic of a run, by what it carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -44,12 +42,12 @@ impl Topic {
     /// The service's name, as `lsmdp topic list` prints it.
     pub fn name(self) -> String {
         match self {
-            Topic::WorldState => WORLD_STATE.0.to_string(),
-            Topic::Action(r) => action(r).0,
-            Topic::Telemetry(r) => telemetry(r).0,
-            Topic::Hello => HELLO.0.to_string(),
-            Topic::Command => COMMAND.0.to_string(),
-            Topic::SolverStats => SOLVER_STATS.0.to_string(),
+            Topic::WorldState => names::WORLD_STATE.to_string(),
+            Topic::Action(r) => names::action(r),
+            Topic::Telemetry(r) => names::telemetry(r),
+            Topic::Hello => names::HELLO.to_string(),
+            Topic::Command => names::COMMAND.to_string(),
+            Topic::SolverStats => names::SOLVER_STATS.to_string(),
         }
     }
 

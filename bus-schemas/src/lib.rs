@@ -11,6 +11,7 @@
 // The ZeroCopySend derive implements an unsafe marker trait.
 #![allow(unsafe_code)]
 
+pub mod endpoint;
 pub mod frame;
 pub mod introspect;
 pub mod messages;

@@ -77,35 +77,58 @@ pub struct Hello {
 pub struct Command {
     /// [`SCHEMA_VERSION`].
     pub schema: u32,
-    /// [`Command::START`] or [`Command::STOP`].
+    /// A [`CommandKind`]'s code.
     pub command: u32,
     /// The run's token ([`crate::RUN_TOKEN`]): processes obey only their own launcher.
     pub token: u64,
 }
 
+/// What a [`Command`] says, as the processes read it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommandKind {
+    /// The world starts ticking.
+    Start,
+    /// Everyone exits cleanly.
+    Stop,
+    /// To the world: robot 0 or 1 is gone for good (out of restarts); it
+    /// stays every tick from now on without a deadline's wait.
+    Gone(usize),
+}
+
+impl CommandKind {
+    /// The code of the kind on the wire.
+    pub fn code(self) -> u32 {
+        match self {
+            CommandKind::Start => 1,
+            CommandKind::Stop => 2,
+            CommandKind::Gone(robot) => 3 + u32::from(robot >= 1),
+        }
+    }
+
+    /// The kind of wire code `code`, if it is one.
+    pub fn from_code(code: u32) -> Option<CommandKind> {
+        match code {
+            1 => Some(CommandKind::Start),
+            2 => Some(CommandKind::Stop),
+            3 | 4 => Some(CommandKind::Gone(code as usize - 3)),
+            _ => None,
+        }
+    }
+}
+
 impl Command {
-    /// `command` from the launcher holding `token`.
-    pub fn new(command: u32, token: u64) -> Command {
+    /// `kind` from the launcher holding `token`.
+    pub fn new(kind: CommandKind, token: u64) -> Command {
         Command {
             schema: SCHEMA_VERSION,
-            command,
+            command: kind.code(),
             token,
         }
     }
 
-    /// The world starts ticking.
-    pub const START: u32 = 1;
-    /// Everyone exits cleanly.
-    pub const STOP: u32 = 2;
-    /// To the world: robot 0 is gone for good (out of restarts); it stays
-    /// every tick from now on without a deadline's wait. [`Command::gone`].
-    pub const GONE_0: u32 = 3;
-    /// The same for robot 1.
-    pub const GONE_1: u32 = 4;
-
-    /// The command saying robot `robot` is gone for good.
-    pub fn gone(robot: usize) -> u32 {
-        Command::GONE_0 + robot.min(1) as u32
+    /// What it says, if it is a command of this schema's.
+    pub fn kind(&self) -> Option<CommandKind> {
+        CommandKind::from_code(self.command)
     }
 }
 
@@ -344,7 +367,7 @@ pub struct SolverStatsMsg {
 pub struct HostReport {
     /// [`SCHEMA_VERSION`].
     pub schema: u32,
-    /// [`HostReport::JOINED`], [`HostReport::LOST`] or [`HostReport::REFUSED`].
+    /// A [`HostEvent`]'s code.
     pub event: u32,
     /// Robots' clients whose batches it now serves (`JOINED`), or that moved
     /// to other hosts (`LOST`).
@@ -355,27 +378,58 @@ pub struct HostReport {
     pub name: [u8; 96],
 }
 
-impl HostReport {
+/// What a [`HostReport`] says happened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HostEvent {
     /// A solver host was found and serves this run.
-    pub const JOINED: u32 = 1;
+    Joined,
     /// A solver host is gone; its clients' batches go to the others.
-    pub const LOST: u32 = 2;
+    Lost,
     /// A solver host was refused (another schema or layout).
-    pub const REFUSED: u32 = 3;
+    Refused,
     /// A robot host took this run's robots there (`clients` of them).
-    pub const ROBOTS_JOINED: u32 = 4;
+    RobotsJoined,
     /// A robot host is gone; its `clients` robots stay for the rest of the
     /// episode (the relay has told the world they are gone).
-    pub const ROBOTS_LOST: u32 = 5;
+    RobotsLost,
     /// A robot host was refused (another schema).
-    pub const ROBOTS_REFUSED: u32 = 6;
+    RobotsRefused,
     /// A robot host serves another run now: this run's robots wait for it.
-    pub const ROBOTS_BUSY: u32 = 7;
+    RobotsBusy,
     /// No robot host has answered at the endpoint `name` yet.
-    pub const ROBOTS_WAITING: u32 = 8;
+    RobotsWaiting,
+}
 
+impl HostEvent {
+    const ALL: [HostEvent; 8] = [
+        HostEvent::Joined,
+        HostEvent::Lost,
+        HostEvent::Refused,
+        HostEvent::RobotsJoined,
+        HostEvent::RobotsLost,
+        HostEvent::RobotsRefused,
+        HostEvent::RobotsBusy,
+        HostEvent::RobotsWaiting,
+    ];
+
+    /// The code of the event on the wire: 1 to 8.
+    pub fn code(self) -> u32 {
+        HostEvent::ALL
+            .iter()
+            .position(|&e| e == self)
+            .map_or(0, |i| i as u32 + 1)
+    }
+
+    /// The event of wire code `code`, if it is one.
+    pub fn from_code(code: u32) -> Option<HostEvent> {
+        let i = usize::try_from(code).ok()?.checked_sub(1)?;
+        HostEvent::ALL.get(i).copied()
+    }
+}
+
+impl HostReport {
     /// The report of `event` about the host `name` (cut to 96 bytes at a character boundary).
-    pub fn new(event: u32, name: &str, clients: u32) -> HostReport {
+    pub fn new(event: HostEvent, name: &str, clients: u32) -> HostReport {
         let mut end = name.len().min(96);
         while !name.is_char_boundary(end) {
             end -= 1;
@@ -384,16 +438,54 @@ impl HostReport {
         bytes[..end].copy_from_slice(&name.as_bytes()[..end]);
         HostReport {
             schema: SCHEMA_VERSION,
-            event,
+            event: event.code(),
             clients,
             name_len: end as u32,
             name: bytes,
         }
     }
 
+    /// What happened, if the code is one of this schema's.
+    pub fn event(&self) -> Option<HostEvent> {
+        HostEvent::from_code(self.event)
+    }
+
     /// The host's name, as far as it is valid UTF-8.
     pub fn name(&self) -> String {
         let len = (self.name_len as usize).min(self.name.len());
         String::from_utf8_lossy(&self.name[..len]).into_owned()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn command_kinds_keep_their_wire_codes() {
+        let kinds = [
+            CommandKind::Start,
+            CommandKind::Stop,
+            CommandKind::Gone(0),
+            CommandKind::Gone(1),
+        ];
+        let codes: Vec<u32> = kinds.iter().map(|k| k.code()).collect();
+        assert_eq!(codes, [1, 2, 3, 4], "the codes older builds send");
+        for kind in kinds {
+            assert_eq!(Command::new(kind, 7).kind(), Some(kind));
+        }
+        assert_eq!(CommandKind::from_code(0), None);
+        assert_eq!(CommandKind::from_code(5), None);
+    }
+
+    #[test]
+    fn host_events_keep_their_wire_codes() {
+        let codes: Vec<u32> = HostEvent::ALL.iter().map(|e| e.code()).collect();
+        assert_eq!(codes, [1, 2, 3, 4, 5, 6, 7, 8], "the codes older builds send");
+        for event in HostEvent::ALL {
+            assert_eq!(HostReport::new(event, "h", 1).event(), Some(event));
+        }
+        assert_eq!(HostEvent::from_code(0), None);
+        assert_eq!(HostEvent::from_code(9), None);
     }
 }

@@ -15,8 +15,25 @@ use crate::messages::*;
 /// The iceoryx2 service flavour of every port: inter-process, one thread per port.
 pub type Ipc = ipc::Service;
 
-/// A publisher of `T`.
-pub type Pub<T> = Publisher<Ipc, T, ()>;
+/// A publisher of `T`, knowing its service's name (which its errors say).
+pub struct Pub<T: fmt::Debug + ZeroCopySend + 'static> {
+    port: Publisher<Ipc, T, ()>,
+    service: String,
+}
+
+impl<T: fmt::Debug + ZeroCopySend + 'static> Pub<T> {
+    /// The name of the service it publishes on.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
+impl<T: fmt::Debug + ZeroCopySend + 'static> std::ops::Deref for Pub<T> {
+    type Target = Publisher<Ipc, T, ()>;
+    fn deref(&self) -> &Self::Target {
+        &self.port
+    }
+}
 
 /// A subscriber to `T`.
 pub type Sub<T> = Subscriber<Ipc, T, ()>;
@@ -95,10 +112,6 @@ struct Wake {
     notifier: iceoryx2::port::notifier::Notifier<Ipc>,
 }
 
-/// The run's wake-up event service: one for the whole run, every process a
-/// listener and a notifier (a load test has up to 24 clients and 4 rogues).
-pub(crate) const WAKE: &str = "lsmdp/control/wake";
-
 /// How long a wait lasts at most when nothing wakes it: what a process that
 /// does not notify (a test's rogue publisher, a history handed to a late
 /// joiner) may wait to be seen, and how late a signal or a dead launcher
@@ -167,28 +180,39 @@ fn file_prefix(prefix: &str) -> String {
     format!("{prefix}.")
 }
 
-/// The endings of the files iceoryx2 makes (its default configuration).
-const FILE_SUFFIXES: [&str; 14] = [
-    ".data",
-    ".event_mgmt",
-    ".service",
-    ".dynamic",
-    ".connection",
-    ".event",
-    ".blackboard_mgmt",
-    ".blackboard_data",
-    ".type_definition",
-    ".node_monitor",
-    ".global_mgmt",
-    ".details",
-    ".service_tag",
-    ".port_tag",
-];
-
-/// The endings of the files iceoryx2 keeps in its own directory for a node
-/// or an event (beside some of [`FILE_SUFFIXES`]): node monitors, and the
-/// sockets of event services, in its root.
-const NODE_FILE_SUFFIXES: [&str; 3] = [".node_monitor_context", ".node_monitor_owner_lock", ".event"];
+/// The endings of the files iceoryx2 makes for a run, from its
+/// configuration (the default one, which every process of a run uses), and
+/// the few its configuration does not name: its event services' management
+/// segment, and the context and owner lock of a node's monitor token.
+fn file_suffixes() -> Vec<String> {
+    let config = Config::default();
+    let (service, node) = (&config.global.service, &config.global.node);
+    let monitor = node.monitor_suffix.to_string();
+    let mut suffixes: Vec<String> = [
+        &service.data_segment_suffix,
+        &service.static_config_storage_suffix,
+        &service.dynamic_config_storage_suffix,
+        &service.connection_suffix,
+        &service.event_connection_suffix,
+        &service.blackboard_mgmt_suffix,
+        &service.blackboard_data_suffix,
+        &service.type_definition_suffix,
+        &node.monitor_suffix,
+        &node.static_config_suffix,
+        &node.service_tag_suffix,
+        &node.port_tag_suffix,
+        &node.global_mgmt_suffix,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    suffixes.extend([
+        ".event_mgmt".to_string(),
+        format!("{monitor}_context"),
+        format!("{monitor}_owner_lock"),
+    ]);
+    suffixes
+}
 
 /// iceoryx2's own directory (its default configuration): services, nodes,
 /// and its root (event sockets).
@@ -205,11 +229,7 @@ pub(crate) fn iceoryx2_dirs() -> [std::path::PathBuf; 3] {
 /// Whether `name`, in iceoryx2's directory, is a file it keeps for the run
 /// with `prefix`: the run's file prefix and one of iceoryx2's endings.
 fn is_run_record(name: &str, prefix: &str) -> bool {
-    name.starts_with(&file_prefix(prefix))
-        && FILE_SUFFIXES
-            .iter()
-            .chain(&NODE_FILE_SUFFIXES)
-            .any(|s| name.ends_with(s))
+    name.starts_with(&file_prefix(prefix)) && file_suffixes().iter().any(|s| name.ends_with(s.as_str()))
 }
 
 /// Whether the entry is a file (or a socket) of this user's, not a folder.
@@ -270,7 +290,7 @@ pub(crate) fn is_run_file(name: &str, prefix: &str) -> bool {
         return false;
     };
     let hash = rest.bytes().take_while(u8::is_ascii_hexdigit).count();
-    hash >= 16 && FILE_SUFFIXES.iter().any(|s| rest.ends_with(s))
+    hash >= 16 && file_suffixes().iter().any(|s| rest.ends_with(s.as_str()))
 }
 
 /// The iceoryx2 configuration of the run with `prefix`: the defaults, not a
@@ -362,15 +382,11 @@ impl Bus {
     }
 
     /// Publishes one value by copy, and wakes the run.
-    pub fn send<T: fmt::Debug + ZeroCopySend>(
-        &self,
-        publisher: &Pub<T>,
-        value: T,
-        service: &str,
-    ) -> Result<(), BusError> {
+    pub fn send<T: fmt::Debug + ZeroCopySend + 'static>(&self, publisher: &Pub<T>, value: T) -> Result<(), BusError> {
         publisher
+            .port
             .send_copy(value)
-            .map_err(|e| fail(&format!("cannot send on {service}"))(&e))?;
+            .map_err(|e| fail(&format!("cannot send on {}", publisher.service))(&e))?;
         self.wake();
         Ok(())
     }
@@ -471,157 +487,197 @@ impl Bus {
         let _ = self.node.try_cleanup_dead_nodes();
     }
 
-    fn pubsub<T: fmt::Debug + ZeroCopySend>(
+    fn pubsub<T: fmt::Debug + ZeroCopySend + 'static>(
         &self,
         name: &str,
-        history: usize,
-        buffer: usize,
-        publishers: usize,
+        qos: Qos,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, BusError> {
         let service_name = ServiceName::new(name).map_err(|e| fail(name)(&e))?;
         self.node
             .service_builder(&service_name)
             .publish_subscribe::<T>()
-            .history_size(history)
-            .subscriber_max_buffer_size(buffer)
-            .max_publishers(publishers)
+            .history_size(qos.history)
+            .subscriber_max_buffer_size(qos.buffer)
+            .max_publishers(qos.publishers)
             .max_subscribers(16)
             .max_nodes(32)
             .open_or_create()
             .map_err(|e| fail(&format!("cannot open service {name}"))(&e))
     }
 
-    fn publisher<T: fmt::Debug + ZeroCopySend>(
-        &self,
-        name: &str,
-        history: usize,
-        buffer: usize,
-        publishers: usize,
-    ) -> Result<Pub<T>, BusError> {
-        self.pubsub::<T>(name, history, buffer, publishers)?
+    fn publisher<T: fmt::Debug + ZeroCopySend + 'static>(&self, name: &str, qos: Qos) -> Result<Pub<T>, BusError> {
+        let port = self
+            .pubsub::<T>(name, qos)?
             .publisher_builder()
             .create()
-            .map_err(|e| fail(&format!("cannot publish on {name}"))(&e))
+            .map_err(|e| fail(&format!("cannot publish on {name}"))(&e))?;
+        Ok(Pub {
+            port,
+            service: name.to_string(),
+        })
     }
 
-    fn subscriber<T: fmt::Debug + ZeroCopySend>(
-        &self,
-        name: &str,
-        history: usize,
-        buffer: usize,
-        publishers: usize,
-    ) -> Result<Sub<T>, BusError> {
-        self.pubsub::<T>(name, history, buffer, publishers)?
+    fn subscriber<T: fmt::Debug + ZeroCopySend + 'static>(&self, name: &str, qos: Qos) -> Result<Sub<T>, BusError> {
+        self.pubsub::<T>(name, qos)?
             .subscriber_builder()
-            .buffer_size(buffer)
+            .buffer_size(qos.buffer)
             .create()
             .map_err(|e| fail(&format!("cannot subscribe to {name}"))(&e))
     }
 }
 
-// Services and their QoS: (name, history, subscriber buffer, publishers).
-// A restarted process adds a publisher before the dead one is cleaned up, and
-// tests add rogue publishers, so every service allows several.
+/// The names of a run's services, under its prefix: every process and tool
+/// takes them from here.
+pub mod names {
+    /// The world's state each tick ([`crate::WorldState`]).
+    pub const WORLD_STATE: &str = "lsmdp/world/state";
+    /// Each process's ready handshake ([`crate::Hello`]).
+    pub const HELLO: &str = "lsmdp/control/hello";
+    /// The launcher's commands ([`crate::Command`]).
+    pub const COMMAND: &str = "lsmdp/control/command";
+    /// The solver's counters ([`crate::SolverStatsMsg`]).
+    pub const SOLVER_STATS: &str = "lsmdp/solver/stats";
+    /// The bridges' reports of other hosts ([`crate::HostReport`]).
+    pub const HOST_REPORTS: &str = "lsmdp/bridge/hosts";
+    /// Batches of solve requests and their answers (request-response).
+    pub const SOLVE: &str = "lsmdp/solver/solve";
+    /// Whole tables, by id (request-response).
+    pub const TABLE: &str = "lsmdp/solver/table";
+    /// The run's wake-up event service: one for the whole run, every process
+    /// a listener and a notifier (a load test has up to 24 clients and 4 rogues).
+    pub const WAKE: &str = "lsmdp/control/wake";
 
-pub(crate) const WORLD_STATE: (&str, usize, usize, usize) = ("lsmdp/world/state", MAX_HISTORY, MAX_HISTORY, 4);
-pub(crate) const HELLO: (&str, usize, usize, usize) = ("lsmdp/control/hello", 64, 64, 32);
-pub(crate) const COMMAND: (&str, usize, usize, usize) = ("lsmdp/control/command", 0, 16, 4);
-pub(crate) const SOLVER_STATS: (&str, usize, usize, usize) = ("lsmdp/solver/stats", 1, 16, 4);
-pub(crate) const HOST_REPORTS: (&str, usize, usize, usize) = ("lsmdp/bridge/hosts", 16, 16, 4);
-pub(crate) const SOLVE: &str = "lsmdp/solver/solve";
-pub(crate) const TABLE: &str = "lsmdp/solver/table";
+    /// Robot `robot`'s actions ([`crate::ActionMsg`]).
+    pub fn action(robot: usize) -> String {
+        format!("lsmdp/world/action/{robot}")
+    }
 
-pub(crate) fn action(robot: usize) -> (String, usize, usize, usize) {
-    (format!("lsmdp/world/action/{robot}"), 0, 64, 8)
+    /// Robot `robot`'s beliefs after each tick ([`crate::Telemetry`]).
+    pub fn telemetry(robot: usize) -> String {
+        format!("lsmdp/agent/telemetry/{robot}")
+    }
 }
 
-pub(crate) fn telemetry(robot: usize) -> (String, usize, usize, usize) {
-    (format!("lsmdp/agent/telemetry/{robot}"), 1, 64, 8)
+use names::{SOLVE, TABLE, WAKE};
+
+/// How a publish-subscribe service keeps and buffers samples. A restarted
+/// process adds a publisher before the dead one is cleaned up, and tests add
+/// rogue publishers, so every service allows several.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Qos {
+    /// Samples a late subscriber gets on joining.
+    pub history: usize,
+    /// Samples a subscriber holds before the oldest go.
+    pub buffer: usize,
+    /// Publishers the service allows at once.
+    pub publishers: usize,
 }
+
+const WORLD_STATE_QOS: Qos = Qos {
+    history: MAX_HISTORY,
+    buffer: MAX_HISTORY,
+    publishers: 4,
+};
+const HELLO_QOS: Qos = Qos {
+    history: 64,
+    buffer: 64,
+    publishers: 32,
+};
+const COMMAND_QOS: Qos = Qos {
+    history: 0,
+    buffer: 16,
+    publishers: 4,
+};
+const SOLVER_STATS_QOS: Qos = Qos {
+    history: 1,
+    buffer: 16,
+    publishers: 4,
+};
+const HOST_REPORTS_QOS: Qos = Qos {
+    history: 16,
+    buffer: 16,
+    publishers: 4,
+};
+const ACTION_QOS: Qos = Qos {
+    history: 0,
+    buffer: 64,
+    publishers: 8,
+};
+const TELEMETRY_QOS: Qos = Qos {
+    history: 1,
+    buffer: 64,
+    publishers: 8,
+};
 
 impl Bus {
     /// The world's state publisher; late joiners get the whole episode so far.
     pub fn world_state_publisher(&self) -> Result<Pub<WorldState>, BusError> {
-        let (n, h, b, p) = WORLD_STATE;
-        self.publisher(n, h, b, p)
+        self.publisher(names::WORLD_STATE, WORLD_STATE_QOS)
     }
 
     /// Subscribes to the world's states, history included.
     pub fn world_state_subscriber(&self) -> Result<Sub<WorldState>, BusError> {
-        let (n, h, b, p) = WORLD_STATE;
-        self.subscriber(n, h, b, p)
+        self.subscriber(names::WORLD_STATE, WORLD_STATE_QOS)
     }
 
     /// Robot `robot`'s action publisher.
     pub fn action_publisher(&self, robot: usize) -> Result<Pub<ActionMsg>, BusError> {
-        let (n, h, b, p) = action(robot);
-        self.publisher(&n, h, b, p)
+        self.publisher(&names::action(robot), ACTION_QOS)
     }
 
     /// The world's subscriber to robot `robot`'s actions.
     pub fn action_subscriber(&self, robot: usize) -> Result<Sub<ActionMsg>, BusError> {
-        let (n, h, b, p) = action(robot);
-        self.subscriber(&n, h, b, p)
+        self.subscriber(&names::action(robot), ACTION_QOS)
     }
 
     /// Robot `robot`'s telemetry publisher.
     pub fn telemetry_publisher(&self, robot: usize) -> Result<Pub<Telemetry>, BusError> {
-        let (n, h, b, p) = telemetry(robot);
-        self.publisher(&n, h, b, p)
+        self.publisher(&names::telemetry(robot), TELEMETRY_QOS)
     }
 
     /// Subscribes to robot `robot`'s telemetry.
     pub fn telemetry_subscriber(&self, robot: usize) -> Result<Sub<Telemetry>, BusError> {
-        let (n, h, b, p) = telemetry(robot);
-        self.subscriber(&n, h, b, p)
+        self.subscriber(&names::telemetry(robot), TELEMETRY_QOS)
     }
 
     /// The ready handshake, sent once by each process.
     pub fn hello_publisher(&self) -> Result<Pub<Hello>, BusError> {
-        let (n, h, b, p) = HELLO;
-        self.publisher(n, h, b, p)
+        self.publisher(names::HELLO, HELLO_QOS)
     }
 
     /// The launcher's view of the handshakes.
     pub fn hello_subscriber(&self) -> Result<Sub<Hello>, BusError> {
-        let (n, h, b, p) = HELLO;
-        self.subscriber(n, h, b, p)
+        self.subscriber(names::HELLO, HELLO_QOS)
     }
 
     /// The launcher's commands.
     pub fn command_publisher(&self) -> Result<Pub<Command>, BusError> {
-        let (n, h, b, p) = COMMAND;
-        self.publisher(n, h, b, p)
+        self.publisher(names::COMMAND, COMMAND_QOS)
     }
 
     /// A process's subscriber to the launcher's commands.
     pub fn command_subscriber(&self) -> Result<Sub<Command>, BusError> {
-        let (n, h, b, p) = COMMAND;
-        self.subscriber(n, h, b, p)
+        self.subscriber(names::COMMAND, COMMAND_QOS)
     }
 
     /// The solver's counters.
     pub fn stats_publisher(&self) -> Result<Pub<SolverStatsMsg>, BusError> {
-        let (n, h, b, p) = SOLVER_STATS;
-        self.publisher(n, h, b, p)
+        self.publisher(names::SOLVER_STATS, SOLVER_STATS_QOS)
     }
 
     /// Watches the solver's counters.
     pub fn stats_subscriber(&self) -> Result<Sub<SolverStatsMsg>, BusError> {
-        let (n, h, b, p) = SOLVER_STATS;
-        self.subscriber(n, h, b, p)
+        self.subscriber(names::SOLVER_STATS, SOLVER_STATS_QOS)
     }
 
     /// A run's bridge's reports of the remote solver hosts it uses.
     pub fn host_report_publisher(&self) -> Result<Pub<HostReport>, BusError> {
-        let (n, h, b, p) = HOST_REPORTS;
-        self.publisher(n, h, b, p)
+        self.publisher(names::HOST_REPORTS, HOST_REPORTS_QOS)
     }
 
     /// The launcher's view of those reports.
     pub fn host_report_subscriber(&self) -> Result<Sub<HostReport>, BusError> {
-        let (n, h, b, p) = HOST_REPORTS;
-        self.subscriber(n, h, b, p)
+        self.subscriber(names::HOST_REPORTS, HOST_REPORTS_QOS)
     }
 
     fn solve_service(&self) -> Result<SolveService, BusError> {
@@ -705,14 +761,14 @@ impl Bus {
             pid: std::process::id(),
         };
         let publisher = self.hello_publisher()?;
-        self.send(&publisher, hello, "lsmdp/control/hello")?;
+        self.send(&publisher, hello)?;
         Ok(publisher)
     }
 }
 
 /// Hands a publisher's history to subscribers that joined since it last
 /// sent (iceoryx2 otherwise delivers it only with the next sample).
-pub fn deliver_history<T: fmt::Debug + ZeroCopySend>(publisher: &Pub<T>) {
+pub fn deliver_history<T: fmt::Debug + ZeroCopySend + 'static>(publisher: &Pub<T>) {
     use iceoryx2::port::update_connections::UpdateConnections;
     // A failed connection is retried on the next call.
     let _ = publisher.update_connections();

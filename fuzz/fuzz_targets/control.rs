@@ -1,13 +1,13 @@
 //! The small control messages: a `Hello` as the launcher reads it
 //! (`bus_schemas::Role::from_u32`, `bus_schemas::check_schema`) and a
-//! `Command`'s robot-gone numbers as the world reads them. A role is read
+//! `Command`'s kinds as the processes read them. A role is read
 //! only from its own number; a schema is refused exactly when it is not this
 //! build's, with a message that names both versions.
 
 #![no_main]
 
 use arbitrary::Unstructured;
-use bus_schemas::{Command, Role, SCHEMA_VERSION, check_schema};
+use bus_schemas::{Command, CommandKind, Role, SCHEMA_VERSION, check_schema};
 use libfuzzer_sys::fuzz_target;
 use lsmdp_fuzz::{command, hello};
 
@@ -32,13 +32,14 @@ fuzz_target!(|data: &[u8]| {
         (fresh.schema, fresh.command, fresh.token),
         (SCHEMA_VERSION, c.command, c.token)
     );
-    if matches!(c.command, Command::GONE_0 | Command::GONE_1) {
-        // The world's reading of a robot-gone command, and the launcher's making of one.
-        let robot = (c.command - Command::GONE_0) as usize;
-        assert_eq!(Command::gone(robot), c.command);
+    // Every code the processes read is the code of what they read it as.
+    if let Some(kind) = c.kind() {
+        assert_eq!(kind.code(), c.command);
+        let made = Command::new(kind, c.token);
+        assert_eq!((made.command, made.token), (c.command, c.token));
     }
     assert!(matches!(
-        Command::gone(h.robot as usize),
-        Command::GONE_0 | Command::GONE_1
+        CommandKind::from_code(CommandKind::Gone(h.robot as usize).code()),
+        Some(CommandKind::Gone(0 | 1))
     ));
 });

@@ -1,4 +1,4 @@
-//! `launch::launch_file::LaunchFile::load` (the file is written to a private
+//! `runtime::launch_file::LaunchFile::load` (the file is written to a private
 //! temporary folder first, as `lsmdp launch` reads it from disk): a file
 //! accepted passes its own check again, has one robot process of each colour
 //! with a deadline, and every path in it anchored at the file's folder.
@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::sync::LazyLock;
 
-use launch::launch_file::LaunchFile;
+use runtime::launch_file::LaunchFile;
 use libfuzzer_sys::fuzz_target;
 use lsmdp_fuzz::{check_error, text};
 use world::scenario::MAX_LEVEL;

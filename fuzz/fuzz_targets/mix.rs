@@ -1,4 +1,4 @@
-//! `launch::loadtest::parse_mix`, the load test's mix file: levels accepted
+//! `bench::loadtest_report::parse_mix`, the load test's mix file: levels accepted
 //! are at least one, each a level a robot may have.
 
 #![no_main]
@@ -9,7 +9,7 @@ use world::scenario::MAX_LEVEL;
 
 fuzz_target!(|data: &[u8]| {
     let Some(text) = text(data) else { return };
-    match launch::loadtest::parse_mix(text, "mix.toml") {
+    match bench::loadtest_report::parse_mix(text, "mix.toml") {
         Ok(levels) => assert!(!levels.is_empty() && levels.iter().all(|&l| l <= MAX_LEVEL)),
         Err(e) => check_error(&e, "mix.toml", text),
     }

@@ -9,10 +9,13 @@ pub mod animation;
 pub mod canvas;
 pub mod font;
 pub mod frame;
+#[cfg(feature = "bus")]
 pub mod live;
 pub mod mcap_record;
 pub mod recording;
+#[cfg(feature = "bus")]
 pub mod topic;
+#[cfg(feature = "viewer")]
 pub mod viewer;
 
 pub use recording::Recording;

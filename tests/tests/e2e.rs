@@ -177,7 +177,7 @@ fn invalid_messages_are_rejected_and_never_applied() {
         },
     ];
     for m in bad {
-        watcher.bus.send(&rogue, m, "rogue").unwrap();
+        watcher.bus.send(&rogue, m).unwrap();
     }
     // The world paused while the solver is tried: the run cannot end meanwhile.
     kill(world, "-STOP");

@@ -324,8 +324,8 @@ fn a_stop_from_anyone_but_the_launcher_is_ignored() {
     let commands = rogue.command_publisher().unwrap();
     watcher.until_tick(moments.pick(1..20) as u32, LONG);
     for token in [0, 1, u64::MAX] {
-        let stop = bus_schemas::Command::new(bus_schemas::Command::STOP, token);
-        rogue.send(&commands, stop, "lsmdp/control/command").unwrap();
+        let stop = bus_schemas::Command::new(bus_schemas::CommandKind::Stop, token);
+        rogue.send(&commands, stop).unwrap();
     }
     let o = finish(child);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));

@@ -5,7 +5,7 @@ use agents::Plan;
 use lsmdp_tests::*;
 use world::{Action, Goal, Layout, State, step};
 
-const WATER_TO_TREE: &str = "launch/examples/plans/water-to-tree.toml";
+const WATER_TO_TREE: &str = "examples/plans/water-to-tree.toml";
 
 /// The state of a record line's `key` (`state` or `next_state`).
 fn state(layout: &Layout, line: &serde_json::Value, key: &str) -> State {

@@ -273,3 +273,23 @@ struct RobotsFile {
     yellow: Coordinates,
     red: Coordinates,
 }
+
+/// `--layout FILE`, shared by every command that works on a world.
+#[cfg(feature = "cli")]
+#[derive(clap::Args, Clone, Debug)]
+pub struct LayoutArg {
+    /// The layout file [default: the built-in small world, scenarios/layouts/small.toml].
+    #[arg(long, value_name = "FILE")]
+    pub layout: Option<std::path::PathBuf>,
+}
+
+#[cfg(feature = "cli")]
+impl LayoutArg {
+    /// Loads the layout, or the small world by default.
+    pub fn load(&self) -> Result<Layout, InputError> {
+        match &self.layout {
+            Some(p) => Layout::load(p),
+            None => Ok(Layout::default_small()),
+        }
+    }
+}

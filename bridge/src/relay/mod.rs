@@ -28,7 +28,9 @@ use std::collections::HashSet;
 use std::path::PathBuf;
 
 use bus_schemas::frame::{self, Payload};
-use bus_schemas::{ActionMsg, Bus, Command, Hello, MAX_HISTORY, Pub, Role, Sub, Telemetry, WorldState};
+use bus_schemas::{
+    ActionMsg, Bus, Command, CommandKind, Hello, MAX_HISTORY, Pub, Role, Sub, Telemetry, WorldState, names,
+};
 use iceoryx2::prelude::ZeroCopySend;
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
@@ -85,8 +87,7 @@ impl<T: Payload + ZeroCopySend + std::fmt::Debug> Carried for Link<T> {
     fn incoming(&self, bus: &Bus, bytes: &[u8]) -> Result<(), String> {
         let items = frame::decode::<T>(bytes, MAX_HISTORY).map_err(|e| format!("{}: {e}", self.service))?;
         for item in &items {
-            bus.send(&self.publisher, *item, &self.service)
-                .map_err(|e| e.to_string())?;
+            bus.send(&self.publisher, *item).map_err(|e| e.to_string())?;
         }
         Ok(())
     }
@@ -95,9 +96,6 @@ impl<T: Payload + ZeroCopySend + std::fmt::Debug> Carried for Link<T> {
         bus_schemas::deliver_history(&self.publisher);
     }
 }
-
-/// The launcher's commands' service: relays watch it for the run's STOP.
-const COMMANDS: &str = "lsmdp/control/command";
 
 /// Every service a relay carries, on this host's bus.
 fn links(bus: &Bus) -> Result<Vec<Box<dyn Carried>>, Failure> {
@@ -119,20 +117,20 @@ fn links(bus: &Bus) -> Result<Vec<Box<dyn Carried>>, Failure> {
     }
     let mut links = vec![
         link::<WorldState>(
-            "lsmdp/world/state".into(),
+            names::WORLD_STATE.into(),
             bus.world_state_subscriber()?,
             bus.world_state_publisher()?,
             all,
         ),
         // A robot's hello is what its launcher waits for; solvers and bridges are each host's own.
         link::<Hello>(
-            "lsmdp/control/hello".into(),
+            names::HELLO.into(),
             bus.hello_subscriber()?,
             bus.hello_publisher()?,
             |h| Role::from_u32(h.role) == Some(Role::Agent),
         ),
         link::<Command>(
-            COMMANDS.into(),
+            names::COMMAND.into(),
             bus.command_subscriber()?,
             bus.command_publisher()?,
             all,
@@ -140,13 +138,13 @@ fn links(bus: &Bus) -> Result<Vec<Box<dyn Carried>>, Failure> {
     ];
     for robot in 0..2 {
         links.push(link::<ActionMsg>(
-            format!("lsmdp/world/action/{robot}"),
+            names::action(robot),
             bus.action_subscriber(robot)?,
             bus.action_publisher(robot)?,
             all,
         ));
         links.push(link::<Telemetry>(
-            format!("lsmdp/agent/telemetry/{robot}"),
+            names::telemetry(robot),
             bus.telemetry_subscriber(robot)?,
             bus.telemetry_publisher(robot)?,
             all,
@@ -184,7 +182,7 @@ impl<'a> Relay<'a> {
         for link in &self.links {
             link.deliver_history();
             let Some(bytes) = link.outgoing()? else { continue };
-            if link.service() == COMMANDS {
+            if link.service() == names::COMMAND {
                 commands.extend(frame::decode::<Command>(&bytes, MAX_HISTORY).unwrap_or_default());
             }
             let key = keys::run_topic(&self.run, link.service());
@@ -208,7 +206,7 @@ impl<'a> Relay<'a> {
             return Vec::new();
         };
         match link.incoming(self.bus, bytes) {
-            Ok(()) if service == COMMANDS => frame::decode::<Command>(bytes, MAX_HISTORY).unwrap_or_default(),
+            Ok(()) if service == names::COMMAND => frame::decode::<Command>(bytes, MAX_HISTORY).unwrap_or_default(),
             Ok(()) => Vec::new(),
             Err(why) => {
                 if self.refused.insert(service.to_string()) {
@@ -236,5 +234,7 @@ impl<'a> Relay<'a> {
 
 /// Whether `commands` hold the STOP of the launcher holding `token`.
 fn holds_stop(commands: &[Command], token: u64) -> bool {
-    commands.iter().any(|c| c.command == Command::STOP && c.token == token)
+    commands
+        .iter()
+        .any(|c| c.kind() == Some(CommandKind::Stop) && c.token == token)
 }

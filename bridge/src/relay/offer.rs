@@ -5,7 +5,7 @@
 use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
-use bus_schemas::{Bus, Command, FALLBACK_POLL, HostReport, Role};
+use bus_schemas::{Bus, Command, CommandKind, FALLBACK_POLL, HostEvent, HostReport, Role};
 use zenoh::Wait;
 use zenoh::query::Query;
 
@@ -137,12 +137,8 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
     }
     let sessions: HashSet<String> = reached.iter().map(|r| r.zid.clone()).collect();
     let _hello = bus.say_hello(Role::Bridge, 0)?;
-    let report = |event: u32, name: &str, robots: usize| {
-        let _ = bus.send(
-            &reports,
-            HostReport::new(event, name, robots as u32),
-            "lsmdp/bridge/hosts",
-        );
+    let report = |event: HostEvent, name: &str, robots: usize| {
+        let _ = bus.send(&reports, HostReport::new(event, name, robots as u32));
     };
     let started = Instant::now();
     let mut signalled: Option<Instant> = None;
@@ -177,7 +173,7 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                                 "refused robot host {name} (zenoh id {zid}): it speaks bus schema version {theirs}, this build speaks version {schema}"
                             );
                             eprintln!("lsmdp-bridge: {line}");
-                            report(HostReport::ROBOTS_REFUSED, &format!("{name} (zenoh id {zid})"), 0);
+                            report(HostEvent::RobotsRefused, &format!("{name} (zenoh id {zid})"), 0);
                         }
                         r.names.insert(zid, name);
                         continue;
@@ -191,7 +187,7 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                             eprintln!(
                                 "lsmdp-bridge: robot host {name} serves run {run}; this run's robots wait for it"
                             );
-                            report(HostReport::ROBOTS_BUSY, &name, r.offer.robots.len());
+                            report(HostEvent::RobotsBusy, &name, r.offer.robots.len());
                         }
                         continue;
                     }
@@ -205,7 +201,7 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                             eprintln!(
                                 "lsmdp-bridge: refused robot host {name}: it took this run's robots offered at another endpoint (name each robot host by one endpoint)"
                             );
-                            report(HostReport::ROBOTS_REFUSED, &name, r.offer.robots.len());
+                            report(HostEvent::RobotsRefused, &name, r.offer.robots.len());
                         }
                         continue;
                     }
@@ -218,7 +214,7 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                             );
                             r.offered = None;
                             r.served_by = Some((zid, name.clone()));
-                            report(HostReport::ROBOTS_JOINED, &name, r.offer.robots.len());
+                            report(HostEvent::RobotsJoined, &name, r.offer.robots.len());
                         }
                         (false, Some((serving, _))) if *serving == zid => {
                             eprintln!(
@@ -226,13 +222,9 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                                 r.offer.robots
                             );
                             for &robot in &r.offer.robots {
-                                bus.send(
-                                    &orders,
-                                    Command::new(Command::gone(robot), token),
-                                    "lsmdp/control/command",
-                                )?;
+                                bus.send(&orders, Command::new(CommandKind::Gone(robot), token))?;
                             }
-                            report(HostReport::ROBOTS_LOST, &name, r.offer.robots.len());
+                            report(HostEvent::RobotsLost, &name, r.offer.robots.len());
                         }
                         _ => {}
                     }
@@ -245,7 +237,7 @@ pub fn launcher(options: &RelayOptions, offers: Vec<Offer>, token: u64) -> Resul
                 "lsmdp-bridge: no robot host answers at {} yet (is `lsmdp serve robot --listen {}` running there?); still trying",
                 r.offer.endpoint, r.offer.endpoint
             );
-            report(HostReport::ROBOTS_WAITING, &r.offer.endpoint, r.offer.robots.len());
+            report(HostEvent::RobotsWaiting, &r.offer.endpoint, r.offer.robots.len());
         }
     }
 }

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
-    ActiveSolve, Bus, ClientId, Command, FALLBACK_POLL, MAX_BATCH, MAX_QUERY, Role, SCHEMA_VERSION, SolveResultMsg,
+    ActiveSolve, Bus, ClientId, CommandKind, FALLBACK_POLL, MAX_BATCH, MAX_QUERY, Role, SCHEMA_VERSION, SolveResultMsg,
     SolverStatsMsg,
 };
 use clap::Parser;
@@ -108,7 +108,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         Duration::ZERO
     }) {
         while let Some(c) = commands.receive()? {
-            if bus.obeys(&c) && c.command == Command::STOP {
+            if bus.obeys(&c) && c.kind() == Some(CommandKind::Stop) {
                 eprintln!("lsmdp-solver: stop");
                 return Ok(());
             }
@@ -212,7 +212,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             abandoned: counts.abandoned,
             queued: queue.len() as u64,
         };
-        bus.send(&stats_publisher, stats, "lsmdp/solver/stats")?;
+        bus.send(&stats_publisher, stats)?;
     }
     eprintln!("lsmdp-solver: terminated by signal");
     Ok(())

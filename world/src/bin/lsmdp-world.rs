@@ -12,7 +12,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use bus_schemas::{ActionMsg, Bus, Command, FALLBACK_POLL, Pub, Role, Sub, Telemetry, WorldState, deliver_history};
+use bus_schemas::{ActionMsg, Bus, CommandKind, FALLBACK_POLL, Pub, Role, Sub, Telemetry, WorldState, deliver_history};
 use clap::Parser;
 use world::record::{Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
 use world::wire::{accepts_telemetry, belief, check_action};
@@ -117,7 +117,6 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         bus.send(
             &states,
             WorldState::at(line.tick, episode.ticks, at(&world.state()), previous),
-            "lsmdp/world/state",
         )?;
         let actions = line.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
         let outcome = world.advance(actions);
@@ -147,7 +146,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
         if done {
             message = message.last();
         }
-        bus.send(&states, message, "lsmdp/world/state")?;
+        bus.send(&states, message)?;
         let waiting = Waiting {
             tick,
             done,
@@ -203,10 +202,10 @@ fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error
             if !bus.obeys(&c) {
                 continue;
             }
-            match c.command {
-                Command::START => return Ok(true),
-                Command::STOP => return Ok(false),
-                _ => {}
+            match c.kind() {
+                Some(CommandKind::Start) => return Ok(true),
+                Some(CommandKind::Stop) => return Ok(false),
+                Some(CommandKind::Gone(_)) | None => {}
             }
         }
     }
@@ -274,14 +273,13 @@ fn collect(
             if !bus.obeys(&c) {
                 continue;
             }
-            match c.command {
-                Command::STOP => return Ok(None),
-                Command::GONE_0 | Command::GONE_1 => {
-                    let r = (c.command - Command::GONE_0) as usize;
+            match c.kind() {
+                Some(CommandKind::Stop) => return Ok(None),
+                Some(CommandKind::Gone(r)) => {
                     eprintln!("lsmdp-world: robot {r} is gone for good; it stays from now on");
                     gone[r] = true;
                 }
-                _ => {}
+                Some(CommandKind::Start) | None => {}
             }
         }
         // A robot that (re)joined gets the history now, not at the next tick.

@@ -23,7 +23,7 @@ use std::time::Duration;
 
 use agents::args::{AgentKind, PlannerArgs, PruneArgs};
 use agents::wire::{last_actions, state_of};
-use bus_schemas::{ActionMsg, Bus, Command, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState};
+use bus_schemas::{ActionMsg, Bus, Command, CommandKind, Pub, Role, SCHEMA_VERSION, Sub, Telemetry, WorldState};
 use clap::Parser;
 use world::{Action, EpisodeArgs};
 
@@ -122,13 +122,13 @@ impl Ports<'_> {
             action: action as u32,
         };
         self.answer(tick).action = Some(msg);
-        Ok(self.bus.send(&self.actions, msg, "action")?)
+        Ok(self.bus.send(&self.actions, msg)?)
     }
 
     /// Publishes telemetry after `msg.tick`.
     fn send_telemetry(&self, msg: Telemetry) -> Result<(), Box<dyn Error>> {
         self.answer(msg.tick + 1).telemetry = Some(msg);
-        Ok(self.bus.send(&self.telemetry, msg, "telemetry")?)
+        Ok(self.bus.send(&self.telemetry, msg)?)
     }
 
     /// The answer being made to the state of `tick`.
@@ -164,10 +164,10 @@ impl Ports<'_> {
             return Ok(());
         };
         if let Some(t) = answer.telemetry {
-            self.bus.send(&self.telemetry, t, "telemetry")?;
+            self.bus.send(&self.telemetry, t)?;
         }
         if let Some(a) = answer.action {
-            self.bus.send(&self.actions, a, "action")?;
+            self.bus.send(&self.actions, a)?;
         }
         Ok(())
     }
@@ -267,7 +267,7 @@ fn follow(
     let mut joined = false;
     while bus.wait(bus_schemas::FALLBACK_POLL) {
         while let Some(c) = commands.receive()? {
-            if bus.obeys(&c) && c.command == Command::STOP {
+            if bus.obeys(&c) && c.kind() == Some(CommandKind::Stop) {
                 return Ok(());
             }
         }

@@ -1,0 +1,5 @@
+//! `lsmdp`: the command users run. A thin shell over [`cli::app`].
+
+fn main() -> std::process::ExitCode {
+    cli::app::main()
+}

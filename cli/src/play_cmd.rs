@@ -1,0 +1,128 @@
+//! `lsmdp play`: a whole episode with both robots in this one process, using
+//! the same libraries the world, robot and solver processes use.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use agents::args::{PlannerArgs, PruneArgs};
+use agents::play::{PlayedTick, play_tick};
+use agents::{Marginals, SocialRobot};
+use solver::Backend;
+use world::entity::ROBOT_NAMES;
+use world::record::{Header, RecordWriter, Solves, Tick};
+use world::{EndWatch, Episode, EpisodeArgs, Goal, InteractionKind};
+
+use runtime::console::emit;
+
+/// `lsmdp play` flags.
+#[derive(clap::Args)]
+pub(crate) struct PlayArgs {
+    #[command(flatten)]
+    episode: EpisodeArgs,
+    /// Where to write the JSON Lines record.
+    #[arg(long, value_name = "FILE", default_value = "lsmdp-play.jsonl")]
+    out: PathBuf,
+    #[command(flatten)]
+    planner: PlannerArgs,
+    #[command(flatten)]
+    prune: PruneArgs,
+    #[cfg(feature = "view")]
+    #[command(flatten)]
+    record_format: crate::record_cmd::RecordFormatArg,
+}
+
+pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
+    let episode_spec = args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (scenario, layout, ticks) = (&episode_spec.scenario, &episode_spec.layout, episode_spec.ticks);
+    let config = args.planner.config(Some(&args.prune));
+    let mut solver = args.planner.local_solver(layout)?;
+    let mut robots = [0, 1].map(|r| SocialRobot::new(r, scenario.robots[r].clone(), config));
+    let header = Header::new(&episode_spec, config.record_parameters(solver.backend().name()));
+    #[cfg(feature = "view")]
+    let jsonl = args.record_format.working_copy(&args.out)?;
+    #[cfg(not(feature = "view"))]
+    let jsonl = args.out.clone();
+    let mut record = RecordWriter::create(&jsonl, &header)
+        .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
+    emit(&format!(
+        "{} on {}x{} ({}), levels {},{}, at most {} ticks, {}\n",
+        scenario.name,
+        layout.width(),
+        layout.height(),
+        episode_spec.layout_origin,
+        scenario.robots[0].level,
+        scenario.robots[1].level,
+        ticks,
+        solver.backend().describe()
+    ))?;
+
+    let mut episode = Episode::new(layout, episode_spec.seed);
+    let mut end = EndWatch::new(episode_spec.end, scenario, layout, &episode.state(), ticks);
+    let mut solves = Solves::default();
+    let started = Instant::now();
+    while end.ended().is_none() {
+        let tick_start = Instant::now();
+        let PlayedTick { tick, beliefs, .. } = play_tick(&mut robots, &mut solver, &mut episode)?;
+        let (before, after) = (episode.layout().state_from_flat(tick.state)?, episode.state());
+        let tick = tick.ending(end.see(layout, &before, &after));
+        record
+            .tick(&tick)
+            .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
+        emit(&progress_line(&tick, &beliefs, tick_start.elapsed().as_secs_f64()))?;
+        solves = solves + tick.solves[0] + tick.solves[1];
+    }
+    drop(record);
+    #[cfg(feature = "view")]
+    let out = args.record_format.finish(&jsonl)?;
+    #[cfg(not(feature = "view"))]
+    let out = jsonl;
+    emit(&runtime::terminal::episode_summary(
+        &end,
+        scenario,
+        solves,
+        started.elapsed().as_secs_f64(),
+        &out,
+    ))?;
+    Ok(())
+}
+
+/// `tick 3  yellow up    red left  | yellow thinks red: ... | solves ...`.
+fn progress_line(tick: &Tick, beliefs: &[Option<Marginals>; 2], seconds: f64) -> String {
+    let mut line = runtime::terminal::tick_head(tick.tick, tick.actions, tick.defaulted);
+    for (r, belief) in beliefs.iter().enumerate() {
+        let (name, about) = (ROBOT_NAMES[r], ROBOT_NAMES[1 - r]);
+        match belief {
+            None => line.push_str(&format!(" | {name} (level 0)")),
+            Some(m) => line.push_str(&format!(" | {name} on {about}: {}", top_beliefs(m))),
+        }
+    }
+    let solves = &tick.solves;
+    line.push_str(&format!(
+        " | solves {}+{} ({} cached) | {seconds:.2} s\n",
+        solves[0].asked,
+        solves[1].asked,
+        solves[0].cached + solves[1].cached
+    ));
+    line
+}
+
+/// The top goal pair and the top interaction of a belief, in a few words.
+fn top_beliefs(m: &Marginals) -> String {
+    let mut goals: Vec<(f64, Goal)> = Goal::ALL.iter().map(|&g| (m.goals[g.index()], g)).collect();
+    goals.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (p, kind, on) = Goal::ALL
+        .iter()
+        .flat_map(|&g| {
+            InteractionKind::ALL
+                .iter()
+                .map(move |&k| (m.interactions[g.index()][k.index()], k, g))
+        })
+        .filter(|(_, k, _)| *k != InteractionKind::None)
+        .fold((f64::MIN, InteractionKind::None, Goal::WaterTree), |best, x| {
+            if x.0 > best.0 { x } else { best }
+        });
+    format!(
+        "{} {:.2} {} {:.2}, {kind}@{on} {p:.2}",
+        goals[0].1, goals[0].0, goals[1].1, goals[1].0
+    )
+}

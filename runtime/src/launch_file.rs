@@ -1,0 +1,447 @@
+//! Launch files: which processes a run starts, their kinds and arguments, and
+//! how each is restarted. `lsmdp run` builds one from its flags; `lsmdp launch`
+//! reads one (see `examples/`).
+
+use std::path::{Path, PathBuf};
+
+use agents::args::{AgentKind, PlannerArgs, PruneArgs};
+use serde::{Deserialize, Serialize};
+use world::{EpisodeArgs, InputError};
+
+/// The default deadline for a robot's action, in ms: long enough for a
+/// level-2 robot's first tick on the small world on two cores.
+pub const DEFAULT_DEADLINE_MS: u64 = 600_000;
+
+/// The default deadline for a human's action, in ms: an hour.
+pub const HUMAN_DEADLINE_MS: u64 = 3_600_000;
+
+/// A whole run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchFile {
+    /// Which episode.
+    #[serde(default)]
+    pub episode: EpisodeArgs,
+    /// Value iteration.
+    #[serde(default)]
+    pub planner: PlannerArgs,
+    /// Hypothesis pruning.
+    #[serde(default)]
+    pub pruning: PruneArgs,
+    /// How long the world waits for each action, in ms.
+    #[serde(default = "default_deadline")]
+    pub deadline_ms: u64,
+    /// A Zenoh configuration file (JSON5: TLS, see the README) for the
+    /// bridges to this run's solver and robot hosts.
+    #[serde(default)]
+    pub zenoh_config: Option<PathBuf>,
+    /// The processes.
+    #[serde(rename = "process")]
+    pub processes: Vec<ProcessSpec>,
+}
+
+fn default_deadline() -> u64 {
+    DEFAULT_DEADLINE_MS
+}
+
+/// One process of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessSpec {
+    /// Its name in logs and reports (`yellow.log`, "yellow was killed ...").
+    pub name: String,
+    /// What it is.
+    pub kind: Kind,
+    /// The robot, for agents: 0 (yellow) or 1 (red).
+    #[serde(default)]
+    pub robot: Option<u8>,
+    /// What happens when it fails.
+    #[serde(default)]
+    pub restart: Restart,
+    /// Restarts allowed with `on-failure`.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// The plan file a scripted robot plays.
+    #[serde(default)]
+    pub plan: Option<PathBuf>,
+    /// How long the world waits for this robot's action, in ms [default: the
+    /// run's `deadline_ms`; an hour for a human].
+    #[serde(default)]
+    pub deadline_ms: Option<u64>,
+    /// Extra arguments.
+    #[serde(default)]
+    pub args: Vec<String>,
+    /// Where it runs: absent, beside the launcher, which starts it. For a
+    /// solver, the Zenoh endpoint of a solver host (`lsmdp serve solver
+    /// --listen ENDPOINT`, such as `tcp/10.0.0.2:7447`): the launcher starts
+    /// a bridge to every such host in the solvers' place, and cannot restart
+    /// them. For a social or scripted robot, the endpoint of a robot host
+    /// (`lsmdp serve robot --listen ENDPOINT`): the launcher's relay offers
+    /// it the robot, the robot host starts it (and restarts it as `restart`
+    /// says), and the launcher reports a robot host that is gone. The world
+    /// runs beside the launcher.
+    #[serde(default)]
+    pub host: Option<String>,
+}
+
+impl ProcessSpec {
+    /// A process of `kind` with the defaults a launch file gives: no plan,
+    /// no deadline of its own, no extra arguments, beside the launcher.
+    pub fn new(name: &str, kind: Kind, robot: Option<u8>, restart: Restart) -> ProcessSpec {
+        ProcessSpec {
+            name: name.into(),
+            kind,
+            robot,
+            restart,
+            max_restarts: default_max_restarts(),
+            plan: None,
+            deadline_ms: None,
+            args: Vec::new(),
+            host: None,
+        }
+    }
+
+    /// The robot this process plays, if it is a robot.
+    pub fn robot_played(&self) -> Option<usize> {
+        self.robot.filter(|_| self.kind.agent().is_some()).map(usize::from)
+    }
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+
+/// The kinds of process.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// `lsmdp-solver`.
+    Solver,
+    /// `lsmdp-world`.
+    World,
+    /// `lsmdp-agent`, the social robot.
+    Social,
+    /// `lsmdp-agent --kind scripted`, playing `plan`.
+    Scripted,
+    /// `lsmdp-agent --kind human`, at this terminal.
+    Human,
+    /// `lsmdp-bridge relay`: the launcher's relay of the run to its robot
+    /// hosts, which it adds itself (never written in a launch file).
+    #[serde(skip)]
+    Relay,
+}
+
+impl Kind {
+    /// The robot kind, for the three kinds of robot.
+    pub fn agent(self) -> Option<AgentKind> {
+        match self {
+            Kind::Solver | Kind::World | Kind::Relay => None,
+            Kind::Social => Some(AgentKind::Social),
+            Kind::Scripted => Some(AgentKind::Scripted),
+            Kind::Human => Some(AgentKind::Human),
+        }
+    }
+
+    /// The process kind of a robot kind.
+    pub fn of_agent(kind: AgentKind) -> Kind {
+        match kind {
+            AgentKind::Social => Kind::Social,
+            AgentKind::Scripted => Kind::Scripted,
+            AgentKind::Human => Kind::Human,
+        }
+    }
+}
+
+/// What plays one robot in a run built from flags.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobotChoice {
+    /// Its kind.
+    pub kind: AgentKind,
+    /// Its plan, when scripted.
+    pub plan: Option<PathBuf>,
+}
+
+/// A process's restart policy.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// A failure is final.
+    #[default]
+    Never,
+    /// Restart after a failure, up to `max_restarts` times.
+    OnFailure,
+}
+
+impl LaunchFile {
+    /// The standard run: a solver, a world, and a robot of the chosen kind
+    /// per colour, the solver, the world (which resumes from its record) and
+    /// social or scripted robots restarted on failure (a human who quits is
+    /// not brought back).
+    pub fn standard(
+        episode: EpisodeArgs,
+        planner: PlannerArgs,
+        pruning: PruneArgs,
+        deadline_ms: u64,
+        robots: [RobotChoice; 2],
+    ) -> LaunchFile {
+        let process = ProcessSpec::new;
+        let [yellow, red] = robots.map(|choice| {
+            let restart = match choice.kind {
+                AgentKind::Human => Restart::Never,
+                _ => Restart::OnFailure,
+            };
+            (Kind::of_agent(choice.kind), choice.plan, restart)
+        });
+        let robot = |name: &str, r: u8, (kind, plan, restart): (Kind, Option<PathBuf>, Restart)| ProcessSpec {
+            plan,
+            ..process(name, kind, Some(r), restart)
+        };
+        LaunchFile {
+            episode,
+            planner,
+            pruning,
+            deadline_ms,
+            zenoh_config: None,
+            processes: vec![
+                process("solver", Kind::Solver, None, Restart::OnFailure),
+                process("world", Kind::World, None, Restart::OnFailure),
+                robot("yellow", 0, yellow),
+                robot("red", 1, red),
+            ],
+        }
+    }
+
+    /// The same run with its solver on the solver hosts at `endpoints`
+    /// (one solver process per host), started by no one here.
+    pub fn with_remote_solvers(mut self, endpoints: &[String]) -> LaunchFile {
+        let Some(at) = self
+            .processes
+            .iter()
+            .position(|p| p.kind == Kind::Solver)
+            .filter(|_| !endpoints.is_empty())
+        else {
+            return self;
+        };
+        let local = self.processes.remove(at);
+        for (i, endpoint) in endpoints.iter().enumerate().rev() {
+            let name = if endpoints.len() == 1 {
+                local.name.clone()
+            } else {
+                format!("{}-{}", local.name, i + 1)
+            };
+            let remote = ProcessSpec {
+                name,
+                host: Some(endpoint.clone()),
+                ..local.clone()
+            };
+            self.processes.insert(at, remote);
+        }
+        self
+    }
+
+    /// The same run with robot `robot` on the robot host at `endpoint`.
+    pub fn with_robot_host(mut self, robot: u8, endpoint: &str) -> LaunchFile {
+        for p in self
+            .processes
+            .iter_mut()
+            .filter(|p| p.robot_played() == Some(usize::from(robot)))
+        {
+            p.host = Some(endpoint.to_string());
+        }
+        self
+    }
+
+    /// The robots on other hosts, by robot host endpoint (in the file's order).
+    pub fn robot_hosts(&self) -> Vec<(String, Vec<&ProcessSpec>)> {
+        let mut hosts: Vec<(String, Vec<&ProcessSpec>)> = Vec::new();
+        for p in self.processes.iter().filter(|p| p.robot_played().is_some()) {
+            let Some(endpoint) = &p.host else { continue };
+            match hosts.iter_mut().find(|(e, _)| e == endpoint) {
+                Some((_, robots)) => robots.push(p),
+                None => hosts.push((endpoint.clone(), vec![p])),
+            }
+        }
+        hosts
+    }
+
+    /// The solver hosts' endpoints, when the run's solvers are remote.
+    pub fn solver_hosts(&self) -> Vec<String> {
+        self.processes
+            .iter()
+            .filter(|p| p.kind == Kind::Solver)
+            .filter_map(|p| p.host.clone())
+            .collect()
+    }
+
+    /// Reads a launch file; relative paths in it are taken from its folder.
+    pub fn load(path: &Path) -> Result<LaunchFile, InputError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| InputError::unreadable(&origin, &e))?;
+        let mut file: LaunchFile = toml::from_str(&text).map_err(|e| InputError::from_toml(&origin, &text, &e))?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let anchor = |p: &mut Option<PathBuf>| {
+            if let Some(p) = p.as_mut().filter(|p| p.is_relative()) {
+                *p = dir.join(&*p);
+            }
+        };
+        anchor(&mut file.episode.scenario_file);
+        anchor(&mut file.zenoh_config);
+        if let Some(layout) = &mut file.episode.layout {
+            *layout = world::Layout::anchored(dir, layout);
+        }
+        for p in &mut file.processes {
+            anchor(&mut p.plan);
+        }
+        file.check().map_err(|problem| InputError {
+            origin,
+            line: None,
+            problem,
+        })?;
+        Ok(file)
+    }
+
+    /// How long the world waits for `robot`'s action, in ms.
+    pub fn robot_deadline_ms(&self, robot: u8) -> u64 {
+        let spec = self
+            .processes
+            .iter()
+            .find(|p| p.kind.agent().is_some() && p.robot == Some(robot));
+        match spec {
+            Some(ProcessSpec {
+                deadline_ms: Some(ms), ..
+            }) => *ms,
+            Some(p) if p.kind == Kind::Human => HUMAN_DEADLINE_MS,
+            _ => self.deadline_ms,
+        }
+    }
+
+    /// Exactly one solver and one world, one robot of each colour, distinct
+    /// names, and planner values the flags would accept.
+    pub fn check(&self) -> Result<(), String> {
+        self.planner.check()?;
+        self.pruning.check()?;
+        if self.episode.fixed_length && self.episode.settle_ticks.is_some() {
+            return Err(
+                "[episode]: settle_ticks and fixed_length cannot both be given: a fixed length never settles".into(),
+            );
+        }
+        if self.deadline_ms == 0 {
+            return Err("a deadline_ms of 0 leaves no robot time to answer".into());
+        }
+        let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
+        let remote = self.solver_hosts().len();
+        if count(Kind::World) != 1 || (remote == 0 && count(Kind::Solver) != 1) {
+            return Err(
+                "a run needs exactly one solver and one world process (or, for the solver, solvers all on other hosts)"
+                    .into(),
+            );
+        }
+        let defaults = PlannerArgs::default();
+        let solver_flags = (
+            self.planner.backend,
+            self.planner.threads,
+            self.planner.memory_mib,
+            self.planner.cache_mib,
+        );
+        if remote > 0
+            && solver_flags
+                != (
+                    defaults.backend,
+                    defaults.threads,
+                    defaults.memory_mib,
+                    defaults.cache_mib,
+                )
+        {
+            return Err("backend, threads, memory_mib and cache_mib are the solver host's (`lsmdp serve solver --backend B -- --threads N`), not a run's on remote solvers".into());
+        }
+        if self.zenoh_config.is_some() && self.processes.iter().all(|p| p.host.is_none()) {
+            return Err("zenoh_config is for runs with solvers or robots on other hosts (`host`)".into());
+        }
+        if remote > 0 && remote != count(Kind::Solver) {
+            return Err("a run's solvers are all on this host (one) or all on other hosts (`host`), not both".into());
+        }
+        for p in &self.processes {
+            match (&p.host, p.kind) {
+                (None, _) => {}
+                (Some(endpoint), Kind::Solver) => {
+                    bus_schemas::endpoint::parse_endpoint(endpoint)
+                        .map_err(|e| format!("process {}: host {e}", p.name))?;
+                }
+                (Some(endpoint), Kind::Social | Kind::Scripted) => {
+                    bus_schemas::endpoint::parse_endpoint(endpoint)
+                        .map_err(|e| format!("process {}: host {e}", p.name))?;
+                }
+                (Some(_), Kind::Human) => {
+                    return Err(format!(
+                        "process {}: a human robot plays at the launcher's terminal, not on another host",
+                        p.name
+                    ));
+                }
+                (Some(_), Kind::World | Kind::Relay) => {
+                    return Err(format!(
+                        "process {}: the world runs beside its launcher, which writes its record",
+                        p.name
+                    ));
+                }
+            }
+        }
+        let is_robot = |p: &&ProcessSpec| p.kind.agent().is_some();
+        for robot in 0..2 {
+            let n = self
+                .processes
+                .iter()
+                .filter(is_robot)
+                .filter(|p| p.robot == Some(robot))
+                .count();
+            if n != 1 {
+                return Err(format!("a run needs exactly one robot {robot} process, found {n}"));
+            }
+        }
+        for p in &self.processes {
+            if is_robot(&p) && p.robot.is_none_or(|r| r > 1) {
+                return Err(format!("process {} is a robot and needs robot = 0 or 1", p.name));
+            }
+            if (p.kind == Kind::Scripted) != p.plan.is_some() {
+                return Err(format!(
+                    "process {}: a scripted robot, and only one, has a plan",
+                    p.name
+                ));
+            }
+            if p.deadline_ms == Some(0) {
+                return Err(format!(
+                    "process {}: a deadline_ms of 0 leaves no time to answer",
+                    p.name
+                ));
+            }
+            if p.deadline_ms.is_some() && !is_robot(&p) {
+                return Err(format!("process {}: only robots have a deadline_ms", p.name));
+            }
+        }
+        if self.processes.iter().filter(|p| p.kind == Kind::Human).count() > 1 {
+            return Err("one terminal holds one human robot at most".into());
+        }
+        if let Some(p) = self.processes.iter().find(|p| {
+            p.name.is_empty()
+                || !p
+                    .name
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        }) {
+            return Err(format!("process name `{}` must be letters, digits, `_` or `-`", p.name));
+        }
+        if let Some(levels) = self.episode.levels {
+            for level in levels {
+                world::episode::parse_level(&level.to_string()).map_err(|e| format!("episode.levels: {e}"))?;
+            }
+        }
+        if self.episode.ticks == Some(0) {
+            return Err("episode.ticks must be at least 1".into());
+        }
+        let mut names: Vec<&str> = self.processes.iter().map(|p| p.name.as_str()).collect();
+        names.sort();
+        if names.windows(2).any(|w| w[0] == w[1]) {
+            return Err("process names must be distinct".into());
+        }
+        Ok(())
+    }
+}
