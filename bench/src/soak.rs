@@ -81,7 +81,7 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
     args.episode.levels.get_or_insert([1, 0]);
     args.episode.ticks.get_or_insert(20);
     // Bad episode flags are refused before anything starts.
-    args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
+    args.episode.resolve().map_err(runtime::bad_input)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let exe = std::env::current_exe()?;
     let reference = args.out.join("undisturbed.jsonl");

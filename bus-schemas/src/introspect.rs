@@ -6,8 +6,9 @@
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
-use crate::services::names::{self, SOLVE, TABLE, WAKE};
-use crate::services::{BusError, Ipc, fail, is_run_file, owned_file, run_config};
+use crate::names::{self, SOLVE, TABLE, WAKE};
+use crate::services::{BusError, Ipc, fail, run_config};
+use crate::shm::{is_run_file, owned_file};
 
 /// A published topic of a run, by what it carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -15,8 +15,14 @@ pub mod endpoint;
 pub mod frame;
 pub mod introspect;
 pub mod messages;
+pub mod names;
+pub mod offer;
 pub mod process;
+mod qos;
 mod services;
+mod shm;
 
 pub use messages::*;
+pub use qos::Qos;
 pub use services::*;
+pub use shm::run_files;

@@ -1,5 +1,7 @@
 //! The command line: clap definitions, dispatch, and the one rule for errors —
-//! one line on stderr naming what is wrong, exit code 2, never a panic.
+//! one line on stderr naming what is wrong, never a panic, and the exit code
+//! of the error's class (`runtime::ExitClass`: bad input 2, a failure of the
+//! work 1, interrupted 130).
 
 use std::process::ExitCode;
 
@@ -69,20 +71,6 @@ enum Command {
     Runs,
 }
 
-/// The exit code of every rejected input.
-pub const BAD_INPUT: u8 = 2;
-
-/// The exit code of a run that failed after its input was accepted.
-pub const FAILED: u8 = 1;
-
-/// Bad input exits 2; a failure of the work itself (a solve, a write, a process) exits 1.
-fn exit_code(err: &anyhow::Error) -> u8 {
-    let failed = err.downcast_ref::<solver::SolveError>().is_some()
-        || err.downcast_ref::<std::io::Error>().is_some()
-        || err.downcast_ref::<runtime::Failed>().is_some();
-    if failed { FAILED } else { BAD_INPUT }
-}
-
 /// Runs `lsmdp` with the process's arguments.
 pub fn main() -> ExitCode {
     let cli = match bus_schemas::process::parse_args::<Cli>("lsmdp") {
@@ -120,7 +108,7 @@ pub fn main() -> ExitCode {
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("lsmdp: error: {}", one_line(&format!("{err:#}")));
-            ExitCode::from(exit_code(&err))
+            ExitCode::from(runtime::ExitClass::of(&err).code())
         }
     }
 }
@@ -145,7 +133,5 @@ pub fn parse_xy(text: &str) -> Result<[i64; 2], String> {
 
 /// Adds the flag's name to an error about its value.
 pub fn flag<T, E: std::fmt::Display>(name: &str, result: Result<T, E>) -> anyhow::Result<T> {
-    result
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| name.to_string())
+    result.map_err(runtime::bad_input).with_context(|| name.to_string())
 }

@@ -158,14 +158,20 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
     args.targets = distinct(&args.targets);
     args.models = distinct(&args.models);
     if !(0.0..1.0).contains(&args.prune) {
-        anyhow::bail!("--prune {}: not a threshold in [0, 1)", args.prune);
+        return Err(runtime::bad_input(format!(
+            "--prune {}: not a threshold in [0, 1)",
+            args.prune
+        )));
     }
     if !(args.lstm_lr.is_finite() && args.lstm_lr > 0.0) {
-        anyhow::bail!("--lstm-lr {}: not a positive learning rate", args.lstm_lr);
+        return Err(runtime::bad_input(format!(
+            "--lstm-lr {}: not a positive learning rate",
+            args.lstm_lr
+        )));
     }
     let (text, origin) = match &args.scenarios {
         Some(p) => (
-            std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", p.display()))?,
+            std::fs::read_to_string(p).map_err(|e| runtime::bad_input(format!("{}: cannot read: {e}", p.display())))?,
             p.display().to_string(),
         ),
         None => (
@@ -173,7 +179,7 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
             "scenarios/paper-180.csv".to_string(),
         ),
     };
-    let all_scenarios = stimuli::load_scenarios(&text, &origin).map_err(|e| anyhow::anyhow!(e))?;
+    let all_scenarios = stimuli::load_scenarios(&text, &origin).map_err(runtime::bad_input)?;
     let ids: Vec<u32> = match (args.ids.is_empty(), args.quick) {
         (false, _) => args.ids.clone(),
         (true, true) => vec![77, 89],
@@ -181,12 +187,16 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
     };
     for id in &ids {
         if !all_scenarios.iter().any(|s| s.id == *id) {
-            anyhow::bail!("--ids: unknown scenario {id}: {origin} has no such id");
+            return Err(runtime::bad_input(format!(
+                "--ids: unknown scenario {id}: {origin} has no such id"
+            )));
         }
     }
     for id in &args.plot {
         if !ids.contains(id) || !args.models.contains(&Model::Lsmdp) {
-            anyhow::bail!("--plot {id}: scenario {id} is not run with the lsmdp model (--ids, --models)");
+            return Err(runtime::bad_input(format!(
+                "--plot {id}: scenario {id} is not run with the lsmdp model (--ids, --models)"
+            )));
         }
     }
     let layout_name = args
@@ -246,7 +256,7 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
         goals: GOALS.iter().map(|g| g.name().to_string()).collect(),
         checkpoints: CHECKPOINTS.to_vec(),
     };
-    experiment::check(&protocol).map_err(|e| anyhow::anyhow!(e))?;
+    experiment::check(&protocol).map_err(runtime::bad_input)?;
     let backend = solver::select::resolve(planner.backend);
     let setup = Setup {
         parameters: config.record_parameters(backend),
@@ -273,20 +283,23 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
     }
     let summary = if args.table_only {
         if !folder.records().exists() {
-            anyhow::bail!("{}: no recognition.jsonl to re-render", folder.dir.display());
+            return Err(runtime::bad_input(format!(
+                "{}: no recognition.jsonl to re-render",
+                folder.dir.display()
+            )));
         }
         // The records' own protocol; only the scoring choices come from the flags.
         let path = folder.protocol();
-        let text =
-            std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
-        let protocol: Protocol =
-            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: not a protocol: {e}", path.display()))?;
-        experiment::finish(&Setup { protocol, ..setup }, &folder).map_err(|e| anyhow::anyhow!(e))?
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| runtime::bad_input(format!("{}: cannot read: {e}", path.display())))?;
+        let protocol: Protocol = serde_json::from_str(&text)
+            .map_err(|e| runtime::bad_input(format!("{}: not a protocol: {e}", path.display())))?;
+        experiment::finish(&Setup { protocol, ..setup }, &folder).map_err(runtime::bad_input)?
     } else {
         let progress = Bar::default();
         let summary = experiment::run(&setup, &folder, args.resume, &solvers, &progress);
         progress.close();
-        summary.map_err(|e| anyhow::anyhow!(e))?
+        summary.map_err(runtime::bad_input)?
     };
     plots(&folder, &summary, &args.plot)?;
     runtime::console::emit(&format!(

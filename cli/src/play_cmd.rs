@@ -32,7 +32,7 @@ pub(crate) struct PlayArgs {
 }
 
 pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
-    let episode_spec = args.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let episode_spec = args.episode.resolve().map_err(runtime::bad_input)?;
     let (scenario, layout, ticks) = (&episode_spec.scenario, &episode_spec.layout, episode_spec.ticks);
     let config = args.planner.config(Some(&args.prune));
     let mut solver = args.planner.local_solver(layout)?;

@@ -50,9 +50,10 @@ impl RecordFormatArg {
         let names_mcap = out.extension().is_some_and(|e| e == "mcap");
         match (names_mcap, self.record_format) {
             (false, _) => Ok(out.to_path_buf()),
-            (true, RecordFormat::Jsonl) => {
-                anyhow::bail!("{}: an .mcap record needs --record-format mcap or both", out.display())
-            }
+            (true, RecordFormat::Jsonl) => Err(runtime::bad_input(format!(
+                "{}: an .mcap record needs --record-format mcap or both",
+                out.display()
+            ))),
             (true, _) => Ok(out.with_extension("jsonl")),
         }
     }
@@ -98,7 +99,12 @@ fn convert(input: &Path, out: &Path) -> anyhow::Result<usize> {
             mcap_record::from_record(&header, &lines.ticks).map_err(anyhow::Error::msg)?
         }
         Some("jsonl") => lines.to_jsonl().into_bytes(),
-        _ => anyhow::bail!("{}: name the output .mcap or .jsonl", out.display()),
+        _ => {
+            return Err(runtime::bad_input(format!(
+                "{}: name the output .mcap or .jsonl",
+                out.display()
+            )));
+        }
     };
     std::fs::write(out, bytes).map_err(|e| Failed(format!("{}: cannot write: {e}", out.display())))?;
     Ok(lines.ticks.len())

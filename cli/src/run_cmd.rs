@@ -91,7 +91,10 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         ("red", args.red, &args.red_plan),
     ] {
         if plan.is_some() && kind != AgentKind::Scripted {
-            anyhow::bail!("--{name}-plan is for --{name} scripted, not {}", kind.name());
+            return Err(runtime::bad_input(format!(
+                "--{name}-plan is for --{name} scripted, not {}",
+                kind.name()
+            )));
         }
     }
     let robots =
@@ -100,14 +103,14 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         .with_remote_solvers(&args.solver);
     for (i, (robot, endpoint)) in args.robot_host.iter().enumerate() {
         if args.robot_host[..i].iter().any(|(r, _)| r == robot) {
-            anyhow::bail!("--robot-host places robot {robot} twice");
+            return Err(runtime::bad_input(format!("--robot-host places robot {robot} twice")));
         }
         file = file.with_robot_host(*robot, endpoint);
     }
     file.zenoh_config = args.zenoh_config;
     // Flags, not a file: their mistakes are said as such.
     file.check()
-        .map_err(|e| anyhow::anyhow!("{}", e.replace("zenoh_config", "--zenoh-config")))?;
+        .map_err(|e| runtime::bad_input(e.replace("zenoh_config", "--zenoh-config")))?;
     args.output.run(&file)
 }
 

@@ -95,7 +95,10 @@ fn distinct_goals(goals: &[Goal]) -> anyhow::Result<Vec<Goal>> {
     let distinct = goals.len() == 1 || (goals.len() == 2 && goals[0] != goals[1]);
     if !distinct {
         let names: Vec<&str> = goals.iter().map(|g| g.name()).collect();
-        anyhow::bail!("--goals: expected one or two distinct goals, got {}", names.join(","));
+        return Err(runtime::bad_input(format!(
+            "--goals: expected one or two distinct goals, got {}",
+            names.join(",")
+        )));
     }
     Ok(goals.to_vec())
 }

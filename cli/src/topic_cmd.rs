@@ -57,7 +57,9 @@ pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {
         TopicCommand::List { prefix } => {
             let found = services(&prefix)?;
             if found.is_empty() {
-                anyhow::bail!("no services under bus prefix {prefix} (`lsmdp runs` lists the live runs)");
+                return Err(runtime::bad_input(format!(
+                    "no services under bus prefix {prefix} (`lsmdp runs` lists the live runs)"
+                )));
             }
             let mut text = String::new();
             for s in found {

@@ -59,7 +59,7 @@ impl LiveViewArgs {
         if !self.view {
             return Ok(None);
         }
-        let episode = file.episode.resolve().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let episode = file.episode.resolve().map_err(runtime::bad_input)?;
         let robots = &episode.scenario.robots;
         let feed = Arc::new(Feed::new(Meta {
             title: format!(
@@ -101,13 +101,15 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let Some(prefix) = &args.live else {
-        anyhow::bail!("give a RECORD to replay or --live PREFIX to follow");
+        return Err(runtime::bad_input("give a RECORD to replay or --live PREFIX to follow"));
     };
     // A run started a moment ago may not have joined its bus yet.
     let asked = std::time::Instant::now();
     while !bus_schemas::introspect::run_is_live(prefix) {
         if asked.elapsed() > RUN_APPEARS_WITHIN {
-            anyhow::bail!("no live run on bus prefix {prefix} (`lsmdp runs` lists them)");
+            return Err(runtime::bad_input(format!(
+                "no live run on bus prefix {prefix} (`lsmdp runs` lists them)"
+            )));
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }

@@ -1,6 +1,5 @@
 //! `lsmdp world show|step|distance`: the gridworld by hand.
 
-use anyhow::anyhow;
 use clap::Subcommand;
 use serde::Serialize;
 use world::entity::STATE_ENTITY_NAMES;
@@ -83,7 +82,7 @@ pub(crate) fn run(cmd: WorldCommand) -> anyhow::Result<()> {
             let robot = checked_cell(&layout, "--robot", robot)?;
             let object = checked_cell(&layout, "--object", object)?;
             if robot == object {
-                return Err(anyhow!("--robot and --object are the same cell"));
+                return Err(runtime::bad_input("--robot and --object are the same cell"));
             }
             let text = match DistanceTables::new(&layout).distance(goal, robot, object) {
                 Some(d) => format!("{d}\n"),
@@ -143,14 +142,14 @@ fn print_step(layout: &Layout, state: &State, actions: [Action; 2], json: bool) 
 /// A free cell of the layout from `X,Y`, or an error naming the flag.
 fn checked_cell(layout: &Layout, name: &str, [x, y]: [i64; 2]) -> anyhow::Result<world::Cell> {
     let cell = layout.cell(x, y).ok_or_else(|| {
-        anyhow!(
+        runtime::bad_input(format!(
             "{name}: [{x}, {y}] is off the {}x{} grid",
             layout.width(),
             layout.height()
-        )
+        ))
     })?;
     match layout.landmark_at(cell) {
-        Some(l) => Err(anyhow!("{name}: [{x}, {y}] is the {l}, a wall")),
+        Some(l) => Err(runtime::bad_input(format!("{name}: [{x}, {y}] is the {l}, a wall"))),
         None => Ok(cell),
     }
 }

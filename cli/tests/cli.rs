@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{rejected, rejected_with, stdout, temp};
+use common::{lsmdp, rejected, rejected_with, stdout, temp};
 
 #[test]
 fn show_draws_the_paper_world() {
@@ -163,4 +163,19 @@ fn run_refuses_bad_values_before_anything_starts() {
     rejected_with(&["run", "--max-sweeps", "4294967295", "--out", dir], "from 1 to 10000");
     rejected_with(&["run", "--threads", "100000", "--out", dir], "this machine has");
     assert!(!out.exists(), "a refused run made its folder");
+}
+
+/// Each class of error has its exit code, set where the error is made: bad
+/// input 2, a failure of work whose input was accepted 1 (here a load test
+/// attached to a bus prefix where no solver serves). Interrupted runs (130)
+/// are `tests/e2e.rs`'s.
+#[test]
+fn each_error_class_exits_with_its_code() {
+    rejected_with(&["scenarios", "show", "181"], "unknown scenario 181");
+    let prefix = format!("lsmdp_exitclass_{}", std::process::id());
+    let out = lsmdp(&["loadtest", "--attach", &prefix, "--duration", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "not one line: {err}");
+    assert!(err.contains("no solver is serving on bus prefix"), "{err}");
 }

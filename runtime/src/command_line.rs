@@ -43,18 +43,37 @@ pub(crate) fn arguments(
         }
         Kind::Relay => unreachable!("the relay's arguments are its offers"),
         Kind::Social | Kind::Scripted | Kind::Human => {
-            let kind = spec.kind.agent().expect("a robot").name();
-            args.extend(["--robot".into(), spec.robot.unwrap_or(0).to_string()]);
-            args.extend(["--kind".into(), kind.into()]);
             args.extend(["--record".into(), out.join("record.jsonl").display().to_string()]);
-            if let Some(plan) = &spec.plan {
-                args.extend(["--plan".into(), plan.display().to_string()]);
-            }
-            args.extend(file.episode.to_args());
-            args.extend(file.planner.to_args());
-            args.extend(file.pruning.to_args());
+            args.extend(robot_arguments(file, spec, &file.episode, spec.plan.as_deref()));
+            return args;
         }
     }
+    args.extend(spec.args.iter().cloned());
+    args
+}
+
+/// The flags of robot process `spec` of `file` wherever it runs, without
+/// the bus prefix or a record: `episode` and `plan` name the files as the
+/// robot's host has them (here, or shipped to a robot host).
+pub(crate) fn robot_arguments(
+    file: &LaunchFile,
+    spec: &ProcessSpec,
+    episode: &world::EpisodeArgs,
+    plan: Option<&Path>,
+) -> Vec<String> {
+    let kind = spec.kind.agent().map_or("social", |k| k.name());
+    let mut args = vec![
+        "--robot".to_string(),
+        spec.robot.unwrap_or(0).to_string(),
+        "--kind".into(),
+        kind.into(),
+    ];
+    if let Some(plan) = plan {
+        args.extend(["--plan".into(), plan.display().to_string()]);
+    }
+    args.extend(episode.to_args());
+    args.extend(file.planner.to_args());
+    args.extend(file.pruning.to_args());
     args.extend(spec.args.iter().cloned());
     args
 }

@@ -161,16 +161,7 @@ pub struct RobotChoice {
     pub plan: Option<PathBuf>,
 }
 
-/// A process's restart policy.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Restart {
-    /// A failure is final.
-    #[default]
-    Never,
-    /// Restart after a failure, up to `max_restarts` times.
-    OnFailure,
-}
+pub use bus_schemas::offer::Restart;
 
 impl LaunchFile {
     /// The standard run: a solver, a world, and a robot of the chosen kind

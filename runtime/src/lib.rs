@@ -16,4 +16,4 @@ pub mod solver_host;
 pub mod supervisor;
 pub mod terminal;
 
-pub use console::Failed;
+pub use console::{BadInput, ExitClass, Failed, bad_input};

@@ -306,7 +306,7 @@ pub fn await_hellos(
             }
         }
         if !bus.wait(bus_schemas::FALLBACK_POLL) {
-            bail!("interrupted while starting {name}");
+            return Err(crate::console::Interrupted(format!("interrupted while starting {name}")).into());
         }
     }
     Ok(())

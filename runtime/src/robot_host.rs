@@ -14,75 +14,24 @@ use std::time::Duration;
 
 use anyhow::Context;
 use bus_schemas::{Bus, CommandKind};
-use serde::{Deserialize, Serialize};
 
-use crate::command_line::zenoh_config_flag;
+use bus_schemas::offer::{Offer, OfferedKind, OfferedRobot, ShippedFile};
+
+use crate::command_line::{robot_arguments, zenoh_config_flag};
 use crate::console::emit;
 use crate::launch_file::{Kind, LaunchFile, ProcessSpec, Restart};
 use crate::process::{Managed, RunCommands, bin_dir, describe, fresh_prefix, last_log_line};
 use crate::restart::Decision;
 
-/// What a run offers one robot host: all it needs to run its robots.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Offer {
-    /// The robot host's Zenoh endpoint, as the launch file names it.
-    pub endpoint: String,
-    /// The run's bus prefix on the launcher's host (its Zenoh keys' scope).
-    pub run: String,
-    /// The run's token: the robots obey its launcher's commands only.
-    pub token: u64,
-    /// The robots it runs.
-    pub robots: Vec<OfferedRobot>,
-    /// The solver hosts of the run's robots, or none: a solver of its own.
-    pub solver_hosts: Vec<String>,
-    /// That solver's flags, when it runs one.
-    pub solver_args: Vec<String>,
-    /// The files the command lines name, by the names they use.
-    pub files: Vec<ShippedFile>,
-}
-
-/// One robot of an offer.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OfferedRobot {
-    /// Its name in logs.
-    pub name: String,
-    /// Social or scripted.
-    pub kind: Kind,
-    /// 0 or 1.
-    pub robot: u8,
-    /// Its restart policy, which the robot host carries out.
-    pub restart: Restart,
-    /// Restarts allowed with `on-failure`.
-    pub max_restarts: u32,
-    /// Its `lsmdp-agent` flags, without the bus prefix.
-    pub args: Vec<String>,
-}
-
-/// A file a robot or solver reads (a layout, a scenario, a plan), sent with the offer.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ShippedFile {
-    /// The name the command lines use for it.
-    pub name: String,
-    /// Its text.
-    pub text: String,
-}
-
-/// The flags whose values are files the robot host needs.
-const FILE_FLAGS: [&str; 3] = ["--scenario-file", "--layout", "--plan"];
-
 /// Writes one offer per robot host of `file` into `out` (`offer-N.json`,
-/// readable by this user alone: it holds the token), the robots' flags from
-/// `robot_args`. Returns their paths: none when every robot is local.
+/// readable by this user alone: it holds the token). Returns their paths:
+/// none when every robot is local.
 pub fn write_offers(
     file: &LaunchFile,
     prefix: &str,
     out: &Path,
     episode: &world::ResolvedEpisode,
     token: u64,
-    robot_args: impl Fn(&ProcessSpec) -> Vec<String>,
 ) -> anyhow::Result<Vec<PathBuf>> {
     // Offers of an earlier run in this folder are not this run's.
     for stale in std::fs::read_dir(out).into_iter().flatten().flatten() {
@@ -93,72 +42,75 @@ pub fn write_offers(
     }
     let mut paths = Vec::new();
     for (i, (endpoint, specs)) in file.robot_hosts().into_iter().enumerate() {
-        let mut files: Vec<ShippedFile> = Vec::new();
-        let mut ship = |path: &str| -> anyhow::Result<String> {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{path}: cannot read it"))?;
-            let base = Path::new(path)
-                .file_name()
-                .map_or("file".into(), |n| n.to_string_lossy().into_owned());
-            let name = format!("shipped-{}-{base}", files.len());
-            files.push(ShippedFile {
-                name: name.clone(),
-                text,
-            });
-            Ok(name)
-        };
-        let layout = match &episode.layout_path {
-            Some(path) => Some(ship(&path.display().to_string())?),
-            None => None,
-        };
-        let layout_flag: Vec<String> = layout
-            .iter()
-            .flat_map(|l| ["--layout".to_string(), l.clone()])
-            .collect();
-        let mut robots = Vec::new();
-        for spec in specs {
-            let mut args = Vec::new();
-            let mut given = robot_args(spec).into_iter();
-            while let Some(arg) = given.next() {
-                match arg.as_str() {
-                    // The robot host's bus, and no record there.
-                    "--prefix" | "--record" => drop(given.next()),
-                    "--layout" if layout.is_some() => drop(given.next()),
-                    flag if FILE_FLAGS.contains(&flag) => {
-                        let path = given.next().unwrap_or_default();
-                        args.extend([arg.clone(), ship(&path)?]);
-                    }
-                    _ => args.push(arg),
-                }
-            }
-            args.extend(layout_flag.iter().cloned());
-            robots.push(OfferedRobot {
-                name: spec.name.clone(),
-                kind: spec.kind,
-                robot: spec.robot.unwrap_or(0),
-                restart: spec.restart,
-                max_restarts: spec.max_restarts,
-                args,
-            });
-        }
-        let solver_hosts = file.solver_hosts();
-        let mut solver_args = layout_flag.clone();
-        if solver_hosts.is_empty() {
-            solver_args.extend(file.planner.solver_args());
-        }
-        let offer = Offer {
-            endpoint,
-            run: prefix.to_string(),
-            token,
-            robots,
-            solver_hosts,
-            solver_args,
-            files,
-        };
+        let offer = offer(file, prefix, episode, token, endpoint, &specs)?;
         let path = out.join(format!("offer-{i}.json"));
         write_private(&path, &serde_json::to_string_pretty(&offer)?)?;
         paths.push(path);
     }
     Ok(paths)
+}
+
+/// The offer to the robot host at `endpoint` of its robots `specs`: their
+/// command lines built with the names of the files shipped with it.
+fn offer(
+    file: &LaunchFile,
+    prefix: &str,
+    episode: &world::ResolvedEpisode,
+    token: u64,
+    endpoint: String,
+    specs: &[&ProcessSpec],
+) -> anyhow::Result<Offer> {
+    let mut files: Vec<ShippedFile> = Vec::new();
+    let mut ship = |path: &Path| -> anyhow::Result<PathBuf> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read it", path.display()))?;
+        let base = path
+            .file_name()
+            .map_or("file".into(), |n| n.to_string_lossy().into_owned());
+        let name = format!("shipped-{}-{base}", files.len());
+        files.push(ShippedFile {
+            name: name.clone(),
+            text,
+        });
+        Ok(PathBuf::from(name))
+    };
+    // The episode's flags as the robot host names its files.
+    let mut there = file.episode.clone();
+    there.layout = episode.layout_path.as_deref().map(&mut ship).transpose()?;
+    there.scenario_file = file.episode.scenario_file.as_deref().map(&mut ship).transpose()?;
+    let mut robots = Vec::new();
+    for spec in specs {
+        let plan = spec.plan.as_deref().map(&mut ship).transpose()?;
+        let kind = match spec.kind {
+            Kind::Scripted => OfferedKind::Scripted,
+            _ => OfferedKind::Social,
+        };
+        robots.push(OfferedRobot {
+            name: spec.name.clone(),
+            kind,
+            robot: spec.robot.unwrap_or(0),
+            restart: spec.restart,
+            max_restarts: spec.max_restarts,
+            args: robot_arguments(file, spec, &there, plan.as_deref()),
+        });
+    }
+    let solver_hosts = file.solver_hosts();
+    let mut solver_args: Vec<String> = there
+        .layout
+        .iter()
+        .flat_map(|l| ["--layout".to_string(), l.display().to_string()])
+        .collect();
+    if solver_hosts.is_empty() {
+        solver_args.extend(file.planner.solver_args());
+    }
+    Ok(Offer {
+        endpoint,
+        run: prefix.to_string(),
+        token,
+        robots,
+        solver_hosts,
+        solver_args,
+        files,
+    })
 }
 
 /// The launcher's relay's command line: its bus and its offers.
@@ -369,7 +321,11 @@ impl Hosted<'_> {
         let solver = self.solver.insert(Managed::new(solver, solver_args));
         solver.start(self.bin_dir, &self.dir, self.commands.token, self.bus, hello)?;
         for r in &offer.robots {
-            let spec = process(&r.name, r.kind, Some(r.robot), r.restart, r.max_restarts);
+            let kind = match r.kind {
+                OfferedKind::Social => Kind::Social,
+                OfferedKind::Scripted => Kind::Scripted,
+            };
+            let spec = process(&r.name, kind, Some(r.robot), r.restart, r.max_restarts);
             let args = [vec!["--prefix".into(), prefix.clone()], here(&r.args)].concat();
             let mut m = Managed::new(spec, args);
             let ready = m.start(self.bin_dir, &self.dir, self.commands.token, self.bus, hello);

@@ -12,6 +12,7 @@ use bus_schemas::Hello;
 use bus_schemas::{Bus, Command as BusCommand, CommandKind, HostEvent, HostReport, Role, Sub, Telemetry, WorldState};
 
 use crate::command_line::{arguments, zenoh_config_flag};
+use crate::console::bad_input;
 use crate::launch_file::{Kind, LaunchFile, ProcessSpec, Restart};
 use crate::process::{
     Managed, READY_TIMEOUT, RunCommands, Starting, await_hellos, bin_dir, describe, fresh_prefix, last_log_line,
@@ -94,9 +95,8 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
         out,
         remote: remote_robots(file),
     };
-    let result = run
-        .supervise(&mut managed, watch)
-        .map_err(|e| anyhow::Error::new(crate::Failed(format!("{e:#}"))));
+    // What goes wrong from here on is a failure of the run (or a signal's end).
+    let result = run.supervise(&mut managed, watch);
     commands.stop(managed.iter_mut().filter_map(|m| m.child.as_mut()));
     drop((listeners, commands));
     drop(bus);
@@ -107,11 +107,14 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
 /// The episode `file` runs, once everything it names is accepted: bad input
 /// is refused before anything starts.
 fn accepted(file: &LaunchFile) -> anyhow::Result<world::ResolvedEpisode> {
-    file.check().map_err(|e| anyhow!("launch file: {e}"))?;
+    file.check().map_err(|e| bad_input(format!("launch file: {e}")))?;
     if let Some(config) = file.zenoh_config.as_deref().filter(|c| !c.is_file()) {
-        bail!("{}: no such Zenoh configuration file", config.display());
+        return Err(bad_input(format!(
+            "{}: no such Zenoh configuration file",
+            config.display()
+        )));
     }
-    let episode = file.episode.resolve().map_err(|e| anyhow!("{e}"))?;
+    let episode = file.episode.resolve().map_err(bad_input)?;
     for plan in file.processes.iter().filter_map(|p| p.plan.as_deref()) {
         agents::Plan::load(plan, &episode.layout)?;
     }
@@ -134,7 +137,9 @@ fn join_unused(prefix: &str) -> anyhow::Result<Bus> {
         .count()
         - 1;
     if others > 0 {
-        bail!("bus prefix {prefix} is in use by a live run ({others} processes); choose another --prefix");
+        return Err(bad_input(format!(
+            "bus prefix {prefix} is in use by a live run ({others} processes); choose another --prefix"
+        )));
     }
     Ok(bus)
 }
@@ -152,9 +157,7 @@ fn processes(
 ) -> anyhow::Result<Vec<Managed>> {
     let backend = solver::select::resolve(file.planner.backend);
     let parameters = file.planner.config(Some(&file.pruning)).record_parameters(backend);
-    let offers = crate::robot_host::write_offers(file, prefix, out, episode, token, |spec| {
-        arguments(file, spec, prefix, out, episode, &parameters)
-    })?;
+    let offers = crate::robot_host::write_offers(file, prefix, out, episode, token)?;
     let mut managed: Vec<Managed> = local_processes(file)
         .iter()
         .map(|spec| {

@@ -190,22 +190,10 @@ fn serve(mode: Mode) -> Result<(), Failure> {
 fn read_offer(path: &std::path::Path) -> Result<Offer, Failure> {
     let bad = |why: String| Failure::Error(format!("{}: {why}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read the offer: {e}")))?;
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not an offer: {e}")))?;
-    let endpoint = value
-        .get("endpoint")
-        .and_then(serde_json::Value::as_str)
-        .ok_or_else(|| bad("an offer names its robot host's `endpoint`".into()))
-        .and_then(|e| session::parse_endpoint(e).map_err(bad))?;
-    let robots = value
-        .get("robots")
-        .and_then(serde_json::Value::as_array)
-        .map(|rs| {
-            rs.iter()
-                .filter_map(|r| r.get("robot").and_then(serde_json::Value::as_u64))
-                .map(|r| r as usize)
-                .collect()
-        })
-        .unwrap_or_default();
+    let offer: bus_schemas::offer::Offer =
+        serde_json::from_str(&text).map_err(|e| bad(format!("not an offer: {e}")))?;
+    let endpoint = session::parse_endpoint(&offer.endpoint).map_err(bad)?;
+    let robots = offer.robot_numbers();
     Ok(Offer { endpoint, text, robots })
 }
 

@@ -174,12 +174,12 @@ fn take_offer(
                             continue;
                         }
                     };
-                    let token = serde_json::from_str::<serde_json::Value>(&text)
-                        .ok()
-                        .and_then(|v| v.get("token").and_then(serde_json::Value::as_u64));
-                    let Some(token) = token else {
-                        eprintln!("lsmdp-bridge: refused the offer of run {run}: it names no run token");
-                        continue;
+                    let token = match serde_json::from_str::<bus_schemas::offer::Offer>(&text) {
+                        Ok(offer) => offer.token,
+                        Err(why) => {
+                            eprintln!("lsmdp-bridge: refused the offer of run {run}: it is not an offer: {why}");
+                            continue;
+                        }
                     };
                     write_private(taken, &text)?;
                     return Ok(Some((run, offerer, token)));
