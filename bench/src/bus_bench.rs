@@ -310,7 +310,7 @@ impl Processes {
         };
         let ready = await_hello(&self.bus, hello, &mut child, &starting);
         self.children.push(child);
-        ready
+        ready.map(drop)
     }
 }
 

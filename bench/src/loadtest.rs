@@ -146,7 +146,8 @@ fn sweep_table(summaries: &[Summary]) -> String {
 /// A solver process this command started.
 struct OwnSolver {
     child: Child,
-    log: PathBuf,
+    /// What it serves on, as its hello says.
+    backend: String,
     /// The token its commands carry.
     token: u64,
 }
@@ -242,8 +243,8 @@ fn start_solver(
         robot: 0,
         log: Some(&log),
     };
-    runtime::process::await_hello(bus, hello, &mut child, &starting)?;
-    Ok(OwnSolver { child, log, token })
+    let backend = runtime::process::await_hello(bus, hello, &mut child, &starting)?.detail();
+    Ok(OwnSolver { child, backend, token })
 }
 
 /// Starts the clients, shows progress until all have ended, and sums up.
@@ -310,7 +311,7 @@ fn drive(
                     let _ = c.kill();
                 }
             }
-            return Err(Failed("interrupted".into()).into());
+            return Err(runtime::console::Interrupted("interrupted".into()).into());
         }
         while let Some(s) = stats.receive()? {
             last = Some(*s);
@@ -361,7 +362,7 @@ fn drive(
         abandoned: last.abandoned.saturating_sub(first.abandoned),
     };
     let backend = match own {
-        Some(own) => solver_description(&own.log),
+        Some(own) => own.backend.clone(),
         None => format!("attached on {prefix}"),
     };
     let layout = args
@@ -422,16 +423,4 @@ fn progress(elapsed: Duration, last: Option<&SolverStatsMsg>, first: Option<&Sol
         now.errors.saturating_sub(base.errors),
         now.queued
     )
-}
-
-/// What the solver says it serves on, from its log's first line.
-fn solver_description(log: &Path) -> String {
-    let text = std::fs::read_to_string(log).unwrap_or_default();
-    text.lines()
-        .find_map(|l| {
-            l.split_once(" on ")
-                .map(|(_, rest)| rest.split(", budget").next().unwrap_or(rest))
-        })
-        .unwrap_or("(unknown backend)")
-        .to_string()
 }

@@ -84,19 +84,7 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
     args.episode.resolve().map_err(runtime::bad_input)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let exe = std::env::current_exe()?;
-    let reference = args.out.join("undisturbed.jsonl");
-    let play = Process::new(&exe)
-        .arg("play")
-        .args(args.episode.to_args())
-        .arg("--out")
-        .arg(&reference)
-        .stdout(Stdio::null())
-        .status()?;
-    if !play.success() {
-        bail!("lsmdp play of the undisturbed episode failed");
-    }
-    let reference = world::record::comparable(&std::fs::read_to_string(&reference)?)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", reference.display()))?;
+    let reference = undisturbed(&exe, &args)?;
     let kill_seed = args.kill_seed.unwrap_or_else(|| {
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -113,23 +101,7 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
         // Up to a millisecond into it: a tick of the tiny world takes about that.
         let delay = Duration::from_micros(moments.below(1000));
         let report = one_episode(&exe, &args, k, victim, tick, delay, &reference)?;
-        emit(&format!(
-            "episode {:>3}: killed {:<6} at tick {:>3}: {}{}\n",
-            k + 1,
-            report.killed,
-            report.at_tick,
-            match (report.completed, report.equal) {
-                (true, true) => "completed, record equal".to_string(),
-                (true, false) => "completed, record differs".to_string(),
-                _ => "did not complete".to_string(),
-            },
-            match report.recovery_ms {
-                Some(ms) => format!(", recovered in {ms:.0} ms"),
-                // The kill, on its way, came after the world's last tick: nothing was left to do.
-                None if report.at_tick >= played => ", killed after the last tick".to_string(),
-                None => String::new(),
-            }
-        ))?;
+        emit(&episode_line(k, &report, played))?;
         runs.push(report);
     }
     let recoveries: Vec<f64> = runs.iter().filter_map(|r| r.recovery_ms).collect();
@@ -164,6 +136,44 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The record of the undisturbed episode (`lsmdp play`), comparable line by line.
+fn undisturbed(exe: &Path, args: &SoakArgs) -> anyhow::Result<Vec<serde_json::Value>> {
+    let reference = args.out.join("undisturbed.jsonl");
+    let play = Process::new(exe)
+        .arg("play")
+        .args(args.episode.to_args())
+        .arg("--out")
+        .arg(&reference)
+        .stdout(Stdio::null())
+        .status()?;
+    if !play.success() {
+        bail!("lsmdp play of the undisturbed episode failed");
+    }
+    world::record::comparable(&std::fs::read_to_string(&reference)?)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", reference.display()))
+}
+
+/// The line of episode `k`, of an undisturbed episode `played` ticks long.
+fn episode_line(k: u32, report: &EpisodeReport, played: u32) -> String {
+    format!(
+        "episode {:>3}: killed {:<6} at tick {:>3}: {}{}\n",
+        k + 1,
+        report.killed,
+        report.at_tick,
+        match (report.completed, report.equal) {
+            (true, true) => "completed, record equal".to_string(),
+            (true, false) => "completed, record differs".to_string(),
+            _ => "did not complete".to_string(),
+        },
+        match report.recovery_ms {
+            Some(ms) => format!(", recovered in {ms:.0} ms"),
+            // The kill, on its way, came after the world's last tick: nothing was left to do.
+            None if report.at_tick >= played => ", killed after the last tick".to_string(),
+            None => String::new(),
+        }
+    )
+}
+
 /// Runs episode `k`, kills `victim` once the world reaches `tick` and `delay`
 /// has passed, and reports how it went.
 fn one_episode(
@@ -180,16 +190,7 @@ fn one_episode(
     let hello = bus.hello_subscriber()?;
     let states = bus.world_state_subscriber()?;
     let out = args.out.join(format!("episode-{k}"));
-    let log = std::fs::File::create(args.out.join(format!("episode-{k}.log")))?;
-    let mut child: Child = Process::new(exe)
-        .arg("run")
-        .args(args.episode.to_args())
-        .args(["--prefix", &prefix, "--out"])
-        .arg(&out)
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .spawn()?;
+    let mut child = start_run(exe, args, k, &prefix, &out)?;
     let started = Instant::now();
     let (name, role, robot) = victim;
     let mut report = EpisodeReport {
@@ -238,10 +239,7 @@ fn one_episode(
         {
             std::thread::sleep(delay);
             let at = Instant::now();
-            // At once: a `kill` process would take milliseconds, ticks a fraction of one.
-            if let Some(pid) = i32::try_from(p).ok().and_then(rustix::process::Pid::from_raw) {
-                let _ = rustix::process::kill_process(pid, rustix::process::Signal::KILL);
-            }
+            kill_now(p);
             // States that came while the kill was on its way were published before it.
             while let Some(s) = states.receive()? {
                 seen = seen.max(s.tick);
@@ -252,8 +250,44 @@ fn one_episode(
     };
     drop((hello, states, bus));
     Bus::remove_leftovers(&prefix);
+    judge(&mut report, status, killed.is_some(), &out, reference);
+    Ok(report)
+}
+
+/// `lsmdp run` of episode `k` on bus `prefix`, its record in `out`, its
+/// output in `episode-K.log`.
+fn start_run(exe: &Path, args: &SoakArgs, k: u32, prefix: &str, out: &Path) -> anyhow::Result<Child> {
+    let log = std::fs::File::create(args.out.join(format!("episode-{k}.log")))?;
+    Ok(Process::new(exe)
+        .arg("run")
+        .args(args.episode.to_args())
+        .args(["--prefix", prefix, "--out"])
+        .arg(out)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()?)
+}
+
+/// SIGKILL to `pid` at once: a `kill` process would take milliseconds, ticks a fraction of one.
+fn kill_now(pid: u32) {
+    if let Some(pid) = i32::try_from(pid).ok().and_then(rustix::process::Pid::from_raw) {
+        let _ = rustix::process::kill_process(pid, rustix::process::Signal::KILL);
+    }
+}
+
+/// Fills in how episode `report` went: `lsmdp run` ended with `status`
+/// (none: it stalled), after the kill (`killed`) or not, its record in
+/// `out` against the undisturbed `reference`.
+fn judge(
+    report: &mut EpisodeReport,
+    status: Option<std::process::ExitStatus>,
+    killed: bool,
+    out: &Path,
+    reference: &[serde_json::Value],
+) {
     report.completed = status.is_some_and(|s| s.success());
-    if killed.is_none() {
+    if !killed {
         report.problem = Some("the episode ended before the kill".into());
     } else if !report.completed {
         report.problem = Some(match status {
@@ -268,5 +302,4 @@ fn one_episode(
             Err(e) => report.problem = Some(e),
         }
     }
-    Ok(report)
 }

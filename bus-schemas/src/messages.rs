@@ -9,7 +9,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every message below, announced in each [`Hello`].
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 /// Marks a [`Hello`] as ours, whatever its version.
 pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
@@ -68,6 +68,31 @@ pub struct Hello {
     pub robot: u32,
     /// The sender's process id.
     pub pid: u32,
+    /// The bytes of `detail` used.
+    pub detail_len: u32,
+    /// What it serves on, in its own words (a solver: its backend), UTF-8;
+    /// empty for most processes.
+    pub detail: [u8; 64],
+}
+
+impl Hello {
+    /// What the process says it serves on, as far as it is valid UTF-8.
+    pub fn detail(&self) -> String {
+        let len = (self.detail_len as usize).min(self.detail.len());
+        String::from_utf8_lossy(&self.detail[..len]).into_owned()
+    }
+}
+
+/// `text` cut to `N` bytes at a character boundary, and its length: the
+/// fixed-size strings of messages.
+pub(crate) fn fixed_text<const N: usize>(text: &str) -> ([u8; N], u32) {
+    let mut end = text.len().min(N);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    let mut bytes = [0; N];
+    bytes[..end].copy_from_slice(&text.as_bytes()[..end]);
+    (bytes, end as u32)
 }
 
 /// Launcher to every process.
@@ -430,18 +455,13 @@ impl HostEvent {
 impl HostReport {
     /// The report of `event` about the host `name` (cut to 96 bytes at a character boundary).
     pub fn new(event: HostEvent, name: &str, clients: u32) -> HostReport {
-        let mut end = name.len().min(96);
-        while !name.is_char_boundary(end) {
-            end -= 1;
-        }
-        let mut bytes = [0; 96];
-        bytes[..end].copy_from_slice(&name.as_bytes()[..end]);
+        let (name, name_len) = fixed_text(name);
         HostReport {
             schema: SCHEMA_VERSION,
             event: event.code(),
             clients,
-            name_len: end as u32,
-            name: bytes,
+            name_len,
+            name,
         }
     }
 

@@ -497,12 +497,21 @@ impl Bus {
     /// (or, for tests of the refusal, the version in `LSMDP_TEST_SCHEMA_VERSION`).
     /// Keep the returned publisher for the process's life: it holds the hello.
     pub fn say_hello(&self, role: Role, robot: usize) -> Result<Pub<Hello>, BusError> {
+        self.say_hello_serving(role, robot, "")
+    }
+
+    /// [`Bus::say_hello`], saying what it serves on (`detail`, cut to 64
+    /// bytes): a solver names its backend, so its launcher need not read its log.
+    pub fn say_hello_serving(&self, role: Role, robot: usize, detail: &str) -> Result<Pub<Hello>, BusError> {
+        let (detail, detail_len) = fixed_text(detail);
         let hello = Hello {
             magic: HELLO_MAGIC,
             schema: announced_schema(),
             role: role as u32,
             robot: robot as u32,
             pid: std::process::id(),
+            detail_len,
+            detail,
         };
         let publisher = self.hello_publisher()?;
         self.send(&publisher, hello)?;

@@ -200,6 +200,8 @@ pub fn hello(u: &mut Unstructured) -> Result<Hello> {
         role: mostly_in(u, (3, 4), 0..=4)?,
         robot: u.arbitrary()?,
         pid: u.arbitrary()?,
+        detail_len: u.arbitrary()?,
+        detail: u.arbitrary()?,
     })
 }
 

@@ -17,8 +17,8 @@ use world::entity::Landmark;
 use world::{Action, Cell, Goal, Layout, State};
 
 use crate::protocol::LstmSettings;
-use crate::stimuli::Rng;
 use net::{CLASSES, Parts};
+use world::rng::Rng;
 
 /// Features per tick: per robot (target first) its position, its distances
 /// to the three landmarks and two objects, and whether it stands next to

@@ -326,17 +326,9 @@ pub fn robot_levels(video_level: u8) -> [u8; 2] {
     [video_level, video_level.saturating_sub(1)]
 }
 
-/// `splitmix64`, the episode seeds' mixer.
-pub fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 /// The clash-draw seed of scenario `id`'s level-`level` episode.
 pub fn episode_seed(base: u64, id: u32, level: u8) -> u64 {
-    splitmix64(base ^ (u64::from(id) << 8) ^ u64::from(level))
+    world::rng::splitmix64(base ^ (u64::from(id) << 8) ^ u64::from(level))
 }
 
 /// The level-`level` observer a target at `target_level` needs in matched

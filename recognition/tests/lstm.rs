@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use recognition::lstm::{Classifier, Example, FEATURES, train};
 use recognition::protocol::LstmSettings;
-use recognition::stimuli::Rng;
+use world::rng::Rng;
 
 /// A sequence of `len` steps of features uniform in ±1.
 fn random_steps(rng: &mut Rng, len: usize) -> Vec<[f32; FEATURES]> {

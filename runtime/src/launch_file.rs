@@ -309,6 +309,15 @@ impl LaunchFile {
     /// Exactly one solver and one world, one robot of each colour, distinct
     /// names, and planner values the flags would accept.
     pub fn check(&self) -> Result<(), String> {
+        self.check_settings()?;
+        self.check_solvers()?;
+        self.check_hosts()?;
+        self.check_robots()?;
+        self.check_names()
+    }
+
+    /// The planner's, pruning's and episode's values, and the deadline.
+    fn check_settings(&self) -> Result<(), String> {
         self.planner.check()?;
         self.pruning.check()?;
         if self.episode.fixed_length && self.episode.settle_ticks.is_some() {
@@ -319,6 +328,20 @@ impl LaunchFile {
         if self.deadline_ms == 0 {
             return Err("a deadline_ms of 0 leaves no robot time to answer".into());
         }
+        if let Some(levels) = self.episode.levels {
+            for level in levels {
+                world::episode::parse_level(&level.to_string()).map_err(|e| format!("episode.levels: {e}"))?;
+            }
+        }
+        if self.episode.ticks == Some(0) {
+            return Err("episode.ticks must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// One world; one solver here or all on other hosts, with the solver's
+    /// own settings left to those hosts; Zenoh settings only with hosts.
+    fn check_solvers(&self) -> Result<(), String> {
         let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
         let remote = self.solver_hosts().len();
         if count(Kind::World) != 1 || (remote == 0 && count(Kind::Solver) != 1) {
@@ -328,21 +351,8 @@ impl LaunchFile {
             );
         }
         let defaults = PlannerArgs::default();
-        let solver_flags = (
-            self.planner.backend,
-            self.planner.threads,
-            self.planner.memory_mib,
-            self.planner.cache_mib,
-        );
-        if remote > 0
-            && solver_flags
-                != (
-                    defaults.backend,
-                    defaults.threads,
-                    defaults.memory_mib,
-                    defaults.cache_mib,
-                )
-        {
+        let solver_flags = |p: &PlannerArgs| (p.backend, p.threads, p.memory_mib, p.cache_mib);
+        if remote > 0 && solver_flags(&self.planner) != solver_flags(&defaults) {
             return Err("backend, threads, memory_mib and cache_mib are the solver host's (`lsmdp serve solver --backend B -- --threads N`), not a run's on remote solvers".into());
         }
         if self.zenoh_config.is_some() && self.processes.iter().all(|p| p.host.is_none()) {
@@ -351,14 +361,15 @@ impl LaunchFile {
         if remote > 0 && remote != count(Kind::Solver) {
             return Err("a run's solvers are all on this host (one) or all on other hosts (`host`), not both".into());
         }
+        Ok(())
+    }
+
+    /// Only solvers and social or scripted robots on other hosts, each at an endpoint.
+    fn check_hosts(&self) -> Result<(), String> {
         for p in &self.processes {
             match (&p.host, p.kind) {
                 (None, _) => {}
-                (Some(endpoint), Kind::Solver) => {
-                    bus_schemas::endpoint::parse_endpoint(endpoint)
-                        .map_err(|e| format!("process {}: host {e}", p.name))?;
-                }
-                (Some(endpoint), Kind::Social | Kind::Scripted) => {
+                (Some(endpoint), Kind::Solver | Kind::Social | Kind::Scripted) => {
                     bus_schemas::endpoint::parse_endpoint(endpoint)
                         .map_err(|e| format!("process {}: host {e}", p.name))?;
                 }
@@ -376,6 +387,12 @@ impl LaunchFile {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// One robot of each colour; plans for scripted robots alone; deadlines
+    /// for robots alone; one human at most.
+    fn check_robots(&self) -> Result<(), String> {
         let is_robot = |p: &&ProcessSpec| p.kind.agent().is_some();
         for robot in 0..2 {
             let n = self
@@ -411,6 +428,11 @@ impl LaunchFile {
         if self.processes.iter().filter(|p| p.kind == Kind::Human).count() > 1 {
             return Err("one terminal holds one human robot at most".into());
         }
+        Ok(())
+    }
+
+    /// Distinct process names of letters, digits, `_` or `-`.
+    fn check_names(&self) -> Result<(), String> {
         if let Some(p) = self.processes.iter().find(|p| {
             p.name.is_empty()
                 || !p
@@ -419,14 +441,6 @@ impl LaunchFile {
                     .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
         }) {
             return Err(format!("process name `{}` must be letters, digits, `_` or `-`", p.name));
-        }
-        if let Some(levels) = self.episode.levels {
-            for level in levels {
-                world::episode::parse_level(&level.to_string()).map_err(|e| format!("episode.levels: {e}"))?;
-            }
-        }
-        if self.episode.ticks == Some(0) {
-            return Err("episode.ticks must be at least 1".into());
         }
         let mut names: Vec<&str> = self.processes.iter().map(|p| p.name.as_str()).collect();
         names.sort();

@@ -223,7 +223,7 @@ fn wait_ready(bus: &Bus, hello: &Sub<Hello>, m: &mut Managed, out: &Path) -> any
         robot: u32::from(m.spec.robot.unwrap_or(0)),
         log: Some(&log_path(out, &m.spec)),
     };
-    await_hello(bus, hello, child, &starting)
+    await_hello(bus, hello, child, &starting).map(drop)
 }
 
 /// A process a launcher has started and waits for.
@@ -241,7 +241,7 @@ pub struct Starting<'a> {
 /// Waits for the hello of `child`, started as `starting`, refusing one from
 /// another schema, one that exits first, and one that takes longer than
 /// [`READY_TIMEOUT`]: how every launcher waits for what it starts.
-pub fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &Starting) -> anyhow::Result<()> {
+pub fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &Starting) -> anyhow::Result<Hello> {
     let nothing = &mut || Ok(());
     let ready = await_hellos(
         bus,
@@ -251,13 +251,17 @@ pub fn await_hello(bus: &Bus, hello: &Sub<Hello>, child: &mut Child, starting: &
         READY_TIMEOUT,
         nothing,
     );
-    if ready.is_err() {
-        let _ = child.kill(); // not ready: not kept
+    match ready {
+        Ok(mut hellos) => Ok(hellos.remove(0)),
+        Err(e) => {
+            let _ = child.kill(); // not ready: not kept
+            Err(e)
+        }
     }
-    ready
 }
 
-/// Waits for the hellos of every one of `awaited`, in any order, all
+/// Waits for the hellos of every one of `awaited`, in any order (returned
+/// in the order they came), all
 /// started by `child` (itself, or on other hosts through it), within
 /// `timeout`, refusing as [`await_hello`] does; `heard` looks at whatever
 /// else comes meanwhile, and may end the wait with an error. Errors name
@@ -270,8 +274,9 @@ pub fn await_hellos(
     awaited: &[Starting],
     timeout: Duration,
     heard: &mut dyn FnMut() -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Vec<Hello>> {
     let mut waiting: Vec<&Starting> = awaited.iter().collect();
+    let mut heard_from = Vec::new();
     let started = Instant::now();
     while let Some(&&Starting { name, log, .. }) = waiting.first() {
         if started.elapsed() >= timeout {
@@ -290,9 +295,10 @@ pub fn await_hellos(
                 bail!("{refusal}; refusing to run it");
             }
             waiting.remove(i);
+            heard_from.push(*h);
         }
         if waiting.is_empty() {
-            return Ok(());
+            return Ok(heard_from);
         }
         if let Some(status) = child.try_wait()? {
             match log {
@@ -309,7 +315,7 @@ pub fn await_hellos(
             return Err(crate::console::Interrupted(format!("interrupted while starting {name}")).into());
         }
     }
-    Ok(())
+    Ok(heard_from)
 }
 
 /// "(pid N) exited with status 3" / "(pid N) was killed by signal 9".

@@ -179,7 +179,7 @@ pub fn serve(args: &RobotHostArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// The processes of one run on this host and their bus.
-struct Hosted<'a> {
+struct ServedRun<'a> {
     bus: &'a Bus,
     dir: PathBuf,
     bin_dir: &'a Path,
@@ -213,7 +213,7 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         relay_args.extend(["--name".into(), name.clone()]);
     }
     relay_args.extend(zenoh_config_flag(args.zenoh_config.as_deref()));
-    let mut hosted = Hosted {
+    let mut served = ServedRun {
         bus: &bus,
         dir: dir.clone(),
         bin_dir,
@@ -224,7 +224,7 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
         zenoh_config: args.zenoh_config.clone(),
     };
     // It says hello once it listens.
-    let ending = match hosted.relay.start(bin_dir, &dir, 0, &bus, &hello) {
+    let ending = match served.relay.start(bin_dir, &dir, 0, &bus, &hello) {
         Err(_) if bus_schemas::termination_requested() => Ok(Served::Stopped),
         Err(e) => Err(e),
         Ok(()) => {
@@ -233,9 +233,9 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
                 args.listen.join(", "),
                 dir.display()
             ))?;
-            hosted.wait_for_offer().and_then(|offered| match offered {
+            served.wait_for_offer().and_then(|offered| match offered {
                 false => Ok(Served::Stopped),
-                true => hosted.run(&hello).or_else(|e| {
+                true => served.run(&hello).or_else(|e| {
                     // A run that cannot start here: its launcher hears that this host is gone.
                     eprintln!("lsmdp serve robot: error: {e:#}");
                     Ok(match bus_schemas::termination_requested() {
@@ -249,11 +249,11 @@ fn serve_one(args: &RobotHostArgs, bin_dir: &Path, prefix: &str) -> anyhow::Resu
     if matches!(ending, Ok(Served::Stopped)) {
         emit("lsmdp serve robot: stopping\n")?;
     }
-    hosted.finish();
+    served.finish();
     ending
 }
 
-impl Hosted<'_> {
+impl ServedRun<'_> {
     /// Waits until the relay has taken a run's offer: false on Ctrl-C or SIGTERM.
     fn wait_for_offer(&mut self) -> anyhow::Result<bool> {
         let taken = self.dir.join("offer.json");

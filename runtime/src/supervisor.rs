@@ -390,6 +390,6 @@ impl Run<'_> {
             }
             Ok(())
         };
-        await_hellos(bus, &listeners.hello, child, &awaited, READY_TIMEOUT, &mut heard)
+        await_hellos(bus, &listeners.hello, child, &awaited, READY_TIMEOUT, &mut heard).map(drop)
     }
 }

@@ -727,11 +727,24 @@ fn relays_of_another_schema_version_refuse_each_other_in_one_line() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let old = bus_schemas::SCHEMA_VERSION - 1;
     let offer = dir.join("offer.json");
-    std::fs::write(
-        &offer,
-        format!("{{\"endpoint\": \"{endpoint}\", \"token\": 7, \"robots\": [{{\"robot\": 1}}]}}"),
-    )
-    .unwrap();
+    let robot = bus_schemas::offer::OfferedRobot {
+        name: "red".into(),
+        kind: bus_schemas::offer::OfferedKind::Social,
+        robot: 1,
+        restart: bus_schemas::offer::Restart::Never,
+        max_restarts: 0,
+        args: Vec::new(),
+    };
+    let typed = bus_schemas::offer::Offer {
+        endpoint: endpoint.clone(),
+        run: prefix("newrun"),
+        token: 7,
+        robots: vec![robot],
+        solver_hosts: Vec::new(),
+        solver_args: Vec::new(),
+        files: Vec::new(),
+    };
+    std::fs::write(&offer, serde_json::to_string(&typed).unwrap()).unwrap();
     let taken = dir.join("taken.json");
     let spawn = |args: &[&str], schema: Option<u32>| {
         let mut c = Command::new(binary("lsmdp-bridge"));

@@ -17,6 +17,7 @@ pub mod goal;
 pub mod input_error;
 pub mod layout;
 pub mod record;
+pub mod rng;
 pub mod scenario;
 pub mod state;
 #[cfg(feature = "process")]

@@ -56,7 +56,7 @@ struct Link<T: Payload + ZeroCopySend + std::fmt::Debug> {
 }
 
 /// A carried service with its type erased: what goes out, what comes in.
-trait Carried {
+trait RelayedService {
     /// Its bus service's name.
     fn service(&self) -> &str;
     /// A frame of what this host's processes published since the last call, if anything.
@@ -68,7 +68,7 @@ trait Carried {
     fn deliver_history(&self);
 }
 
-impl<T: Payload + ZeroCopySend + std::fmt::Debug> Carried for Link<T> {
+impl<T: Payload + ZeroCopySend + std::fmt::Debug> RelayedService for Link<T> {
     fn service(&self) -> &str {
         &self.service
     }
@@ -98,13 +98,13 @@ impl<T: Payload + ZeroCopySend + std::fmt::Debug> Carried for Link<T> {
 }
 
 /// Every service a relay carries, on this host's bus.
-fn links(bus: &Bus) -> Result<Vec<Box<dyn Carried>>, Failure> {
+fn links(bus: &Bus) -> Result<Vec<Box<dyn RelayedService>>, Failure> {
     fn link<T: Payload + ZeroCopySend + std::fmt::Debug + 'static>(
         service: String,
         subscriber: Sub<T>,
         publisher: Pub<T>,
         crosses: fn(&T) -> bool,
-    ) -> Box<dyn Carried> {
+    ) -> Box<dyn RelayedService> {
         Box::new(Link {
             service,
             subscriber,
@@ -157,7 +157,7 @@ fn links(bus: &Bus) -> Result<Vec<Box<dyn Carried>>, Failure> {
 struct Relay<'a> {
     bus: &'a Bus,
     run: String,
-    links: Vec<Box<dyn Carried>>,
+    links: Vec<Box<dyn RelayedService>>,
     /// The sessions things go out on (the launcher's relay has one per robot host).
     sessions: Vec<zenoh::Session>,
     /// Frames of another schema already refused, by service: one line each.

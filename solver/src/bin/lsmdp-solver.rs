@@ -90,7 +90,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         )?,
         usize::try_from(args.cache_mib << 20).unwrap_or(usize::MAX),
     );
-    let _hello = bus.say_hello(Role::Solver, 0)?;
+    let _hello = bus.say_hello_serving(Role::Solver, 0, &solver.backend().describe())?;
     eprintln!(
         "lsmdp-solver: serving {}x{} on {}, table cache {} MiB",
         layout.width(),
