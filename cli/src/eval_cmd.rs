@@ -152,7 +152,9 @@ fn distinct<T: PartialEq + Clone>(list: &[T]) -> Vec<T> {
     out
 }
 
-fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
+/// The flags' values, each list without repeats; refuses the values
+/// their parsers cannot (a threshold, a learning rate).
+fn accept_values(args: &mut RecognitionArgs) -> anyhow::Result<()> {
     args.ids = distinct(&args.ids);
     args.video_levels = distinct(&args.video_levels);
     args.targets = distinct(&args.targets);
@@ -169,6 +171,13 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
             args.lstm_lr
         )));
     }
+    Ok(())
+}
+
+/// Every scenario of the scenario file (the paper's 180 by default), its
+/// name, and the ids of those to run, each checked to be there (and each
+/// `--plot` to be run with the LSMDP).
+fn scenarios(args: &RecognitionArgs) -> anyhow::Result<(Vec<stimuli::Numbered>, String, Vec<u32>)> {
     let (text, origin) = match &args.scenarios {
         Some(p) => (
             std::fs::read_to_string(p).map_err(|e| runtime::bad_input(format!("{}: cannot read: {e}", p.display())))?,
@@ -199,16 +208,12 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
             )));
         }
     }
-    let layout_name = args
-        .layout
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(if args.quick { "tiny" } else { "small" }));
-    let layout = Layout::load(&layout_name)?;
-    let video_levels = match (args.video_levels.is_empty(), args.quick) {
-        (false, _) => args.video_levels.clone(),
-        (true, true) => vec![2],
-        (true, false) => vec![2, 3],
-    };
+    Ok((all_scenarios, origin, ids))
+}
+
+/// The planner's flags for the experiment: its cache by default half the
+/// memory available (`eval_cache_mib`), one thread a job when jobs run side by side.
+fn planner_of(args: &RecognitionArgs) -> agents::args::PlannerArgs {
     let mut planner = args.planner.clone();
     if planner.cache_mib.is_none() {
         planner.cache_mib = Some(eval_cache_mib(args.jobs));
@@ -216,13 +221,23 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
     if args.jobs > 1 && planner.threads == 0 {
         planner.threads = 1;
     }
-    let config = agents::PlannerConfig {
-        tol: planner.tol,
-        max_sweeps: planner.max_sweeps,
-        prune_threshold: args.prune,
-        top_k: usize::try_from(args.top_k).unwrap_or(usize::MAX),
+    planner
+}
+
+/// The protocol the flags ask for (its hash names the run's records).
+fn protocol_of(
+    args: &RecognitionArgs,
+    origin: String,
+    ids: Vec<u32>,
+    layout_name: &std::path::Path,
+    planner: &agents::args::PlannerArgs,
+) -> Protocol {
+    let video_levels = match (args.video_levels.is_empty(), args.quick) {
+        (false, _) => args.video_levels.clone(),
+        (true, true) => vec![2],
+        (true, false) => vec![2, 3],
     };
-    let protocol = Protocol {
+    Protocol {
         scenarios: origin,
         scenario_ids: ids,
         video_levels,
@@ -255,7 +270,25 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
         types: TYPES.iter().map(|k| k.name().to_string()).collect(),
         goals: GOALS.iter().map(|g| g.name().to_string()).collect(),
         checkpoints: CHECKPOINTS.to_vec(),
+    }
+}
+
+fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
+    accept_values(&mut args)?;
+    let (all_scenarios, origin, ids) = scenarios(&args)?;
+    let layout_name = args
+        .layout
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(if args.quick { "tiny" } else { "small" }));
+    let layout = Layout::load(&layout_name)?;
+    let planner = planner_of(&args);
+    let config = agents::PlannerConfig {
+        tol: planner.tol,
+        max_sweeps: planner.max_sweeps,
+        prune_threshold: args.prune,
+        top_k: usize::try_from(args.top_k).unwrap_or(usize::MAX),
     };
+    let protocol = protocol_of(&args, origin, ids, &layout_name, &planner);
     experiment::check(&protocol).map_err(runtime::bad_input)?;
     let backend = solver::select::resolve(planner.backend);
     let setup = Setup {

@@ -10,7 +10,7 @@ use bus_schemas::{
     SolverStatsMsg,
 };
 use clap::Parser;
-use solver::queue::FairQueue;
+use solver::queue::{FairQueue, Queued, Round, next_round};
 use solver::request::decode;
 use solver::{
     Backend, BackendChoice, BackendOptions, DeviceBudget, SolveError, SolveRequest, SolveResult, Solver, TableId,
@@ -75,21 +75,7 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let tables = bus.table_server()?;
     let stats_publisher = bus.stats_publisher()?;
     let commands = bus.command_subscriber()?;
-    let mut solver = Solver::new(
-        open_backend(
-            args.backend,
-            &layout,
-            BackendOptions {
-                threads: args.threads,
-                memory_bytes: args.memory_mib.map(|m| m << 20),
-                device: DeviceBudget {
-                    binding_bytes: None,
-                    memory_bytes: args.gpu_memory_mib.map(|m| m << 20),
-                },
-            },
-        )?,
-        usize::try_from(args.cache_mib << 20).unwrap_or(usize::MAX),
-    );
+    let mut solver = open_solver(args, &layout)?;
     let _hello = bus.say_hello_serving(Role::Solver, 0, &solver.backend().describe())?;
     eprintln!(
         "lsmdp-solver: serving {}x{} on {}, table cache {} MiB",
@@ -113,62 +99,17 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                 return Ok(());
             }
         }
-        while let Some(active) = tables.receive()? {
-            let id = TableId(active.payload().table);
-            let (values, policy) = solver.backend().read_table(id).unwrap_or_default();
-            let Ok(response) = active.loan_slice_uninit(values.len() + policy.len()) else {
-                continue; // the reader left
-            };
-            let _ = response
-                .write_from_fn(|i| {
-                    if i < values.len() {
-                        values[i]
-                    } else {
-                        policy[i - values.len()]
-                    }
-                })
-                .send();
-            bus.wake();
-        }
-        // Everything that arrived joins the queue, or is told to come back.
-        while let Some(active) = server.receive()? {
-            if let Err(waiting) = queue.push(active.origin(), Waiting::new(active)) {
-                // Come back in about half a round: the queue will have moved.
-                let retry = ((counts.last_batch_ms / 2.0) as u32).clamp(1, 100);
-                let mut busy = empty(SolveResultMsg::BUSY, 0);
-                busy.retry_after_ms = retry;
-                counts.busy += 1;
-                let answers = vec![busy; waiting.answers.len().max(1)];
-                reply(waiting.active, &answers, &mut counts);
-                bus.wake();
-            }
-        }
+        answer_table_reads(&bus, &tables, &solver)?;
+        take_arrivals(&bus, &server, &mut queue, &mut counts)?;
         // Then a round of batches, one client at a time, solved together.
-        let mut round = Vec::new();
-        let mut requests = 0;
-        while requests < MAX_ROUND
-            && let Some(waiting) = queue.pop()
-        {
-            if !waiting.active.is_connected() {
-                // Its client left while its solves were paused.
-                solver.abandon(&waiting.unanswered());
-                counts.abandoned += 1;
-                continue;
-            }
-            requests += waiting.unanswered().len().max(1);
-            round.push(waiting);
-        }
-        // Paused solves go on only in a round of their own: a new batch is
-        // never held behind them for longer than the round in progress.
-        if round.iter().any(|w| !w.resumed) && round.iter().any(|w| w.resumed) {
-            let (fresh, resumed): (Vec<Waiting>, Vec<Waiting>) = round.into_iter().partition(|w| !w.resumed);
-            for waiting in resumed {
-                let origin = waiting.active.origin();
-                if let Err(waiting) = queue.push(origin, waiting) {
-                    solver.abandon(&waiting.unanswered());
-                }
-            }
-            round = fresh;
+        let Round {
+            batches: mut round,
+            gone,
+        } = next_round(&mut queue, MAX_ROUND);
+        for waiting in gone {
+            // Its client left while it waited, or a paused batch found the queue full.
+            solver.abandon(&waiting.unanswered());
+            counts.abandoned += u64::from(!waiting.active.is_connected());
         }
         if round.is_empty() {
             continue;
@@ -195,27 +136,94 @@ fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             counts.batches += 1;
         }
         counts.last_batch_ms = started.elapsed().as_secs_f64() * 1e3;
-        let s = solver.stats();
-        let stats = SolverStatsMsg {
-            schema: SCHEMA_VERSION,
-            reserved: 0,
-            batches: counts.batches,
-            requests: s.requests,
-            cached: s.cached,
-            errors: counts.errors,
-            sweeps: s.sweeps,
-            evicted: s.evicted,
-            table_bytes: solver.table_bytes() as u64,
-            last_batch_ms: counts.last_batch_ms,
-            backups: solver.backend().backups(),
-            busy: counts.busy,
-            abandoned: counts.abandoned,
-            queued: queue.len() as u64,
-        };
-        bus.send(&stats_publisher, stats)?;
+        bus.send(&stats_publisher, stats_message(&solver, &counts, queue.len()))?;
     }
     eprintln!("lsmdp-solver: terminated by signal");
     Ok(())
+}
+
+/// The solver of `layout` on the backend and within the limits `args` ask for.
+fn open_solver(args: &Args, layout: &Layout) -> Result<Solver<Box<dyn Backend>>, SolveError> {
+    let options = BackendOptions {
+        threads: args.threads,
+        memory_bytes: args.memory_mib.map(|m| m << 20),
+        device: DeviceBudget {
+            binding_bytes: None,
+            memory_bytes: args.gpu_memory_mib.map(|m| m << 20),
+        },
+    };
+    let cache = usize::try_from(args.cache_mib << 20).unwrap_or(usize::MAX);
+    Ok(Solver::new(open_backend(args.backend, layout, options)?, cache))
+}
+
+/// Answers every read of a whole table (`lsmdp-agent` rebuilding, tools):
+/// its values then its policy, or nothing when it is not held.
+fn answer_table_reads(
+    bus: &Bus,
+    tables: &bus_schemas::TableServer,
+    solver: &Solver<Box<dyn Backend>>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    while let Some(active) = tables.receive()? {
+        let id = TableId(active.payload().table);
+        let (values, policy) = solver.backend().read_table(id).unwrap_or_default();
+        let Ok(response) = active.loan_slice_uninit(values.len() + policy.len()) else {
+            continue; // the reader left
+        };
+        let _ = response
+            .write_from_fn(|i| {
+                if i < values.len() {
+                    values[i]
+                } else {
+                    policy[i - values.len()]
+                }
+            })
+            .send();
+        bus.wake();
+    }
+    Ok(())
+}
+
+/// Everything that arrived joins the queue, or is told to come back (busy).
+fn take_arrivals(
+    bus: &Bus,
+    server: &bus_schemas::SolveServer,
+    queue: &mut FairQueue<ClientId, Waiting>,
+    counts: &mut Counts,
+) -> Result<(), Box<dyn std::error::Error>> {
+    while let Some(active) = server.receive()? {
+        if let Err(waiting) = queue.push(active.origin(), Waiting::new(active)) {
+            // Come back in about half a round: the queue will have moved.
+            let retry = ((counts.last_batch_ms / 2.0) as u32).clamp(1, 100);
+            let mut busy = empty(SolveResultMsg::BUSY, 0);
+            busy.retry_after_ms = retry;
+            counts.busy += 1;
+            let answers = vec![busy; waiting.answers.len().max(1)];
+            reply(waiting.active, &answers, counts);
+            bus.wake();
+        }
+    }
+    Ok(())
+}
+
+/// The solver's counters after a round, for its stats topic.
+fn stats_message(solver: &Solver<Box<dyn Backend>>, counts: &Counts, queued: usize) -> SolverStatsMsg {
+    let s = solver.stats();
+    SolverStatsMsg {
+        schema: SCHEMA_VERSION,
+        reserved: 0,
+        batches: counts.batches,
+        requests: s.requests,
+        cached: s.cached,
+        errors: counts.errors,
+        sweeps: s.sweeps,
+        evicted: s.evicted,
+        table_bytes: solver.table_bytes() as u64,
+        last_batch_ms: counts.last_batch_ms,
+        backups: solver.backend().backups(),
+        busy: counts.busy,
+        abandoned: counts.abandoned,
+        queued: queued as u64,
+    }
 }
 
 /// The most requests one round solves together (a round takes one batch per
@@ -286,6 +294,22 @@ impl Waiting {
     /// Every answer, once there is one for each request.
     fn answered(&self) -> Option<Vec<SolveResultMsg>> {
         self.answers.iter().copied().collect()
+    }
+}
+
+impl Queued for Waiting {
+    type Client = ClientId;
+    fn client(&self) -> ClientId {
+        self.active.origin()
+    }
+    fn connected(&self) -> bool {
+        self.active.is_connected()
+    }
+    fn pending(&self) -> usize {
+        self.answers.iter().filter(|a| a.is_none()).count()
+    }
+    fn resumed(&self) -> bool {
+        self.resumed
     }
 }
 

@@ -103,34 +103,7 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let mut world = Episode::new(&layout, episode.seed);
     let mut end = EndWatch::new(episode.end, &episode.scenario, &layout, &world.state(), episode.ticks);
     // What led to the state about to be published: the last joint action and its defaults.
-    let mut previous: Option<([u8; 2], [bool; 2])> = None;
-    for line in &recorded {
-        let at = |state: &world::State| layout.state_flat(state);
-        if at(&world.state()) != line.state {
-            return Err(format!(
-                "{}: tick {} does not replay from the ticks before it",
-                args.out.display(),
-                line.tick
-            )
-            .into());
-        }
-        bus.send(
-            &states,
-            WorldState::at(line.tick, episode.ticks, at(&world.state()), previous),
-        )?;
-        let actions = line.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
-        let outcome = world.advance(actions);
-        end.see(&layout, &outcome.before, &outcome.outcome.state);
-        if at(&outcome.outcome.state) != line.next_state {
-            return Err(format!(
-                "{}: tick {} does not replay (another seed?)",
-                args.out.display(),
-                line.tick
-            )
-            .into());
-        }
-        previous = Some((line.actions, line.defaulted));
-    }
+    let mut previous = replay(args, &recorded, &mut world, &mut end, &bus, &states, episode.ticks)?;
     if args.resume {
         eprintln!(
             "lsmdp-world: resumed from {} at tick {}",
@@ -193,6 +166,50 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let why = end.ended().map_or("?", EndReason::name);
     eprintln!("lsmdp-world: episode complete, {} ticks ({why})", end.ticks());
     Ok(true)
+}
+
+/// The last joint action and its defaults, and what led to the state about to be published.
+type Previous = Option<([u8; 2], [bool; 2])>;
+
+/// Plays the ticks of a resumed `recorded` episode again, publishing each
+/// state (robots rejoin from them) and taking each through the end rule,
+/// refusing a record that does not replay; what led to the state reached.
+fn replay(
+    args: &Args,
+    recorded: &[world::record::Tick],
+    world: &mut Episode,
+    end: &mut EndWatch,
+    bus: &Bus,
+    states: &Pub<WorldState>,
+    ticks: u32,
+) -> Result<Previous, Box<dyn std::error::Error>> {
+    let layout = world.layout().clone();
+    let mut previous: Previous = None;
+    for line in recorded {
+        let at = |state: &world::State| layout.state_flat(state);
+        if at(&world.state()) != line.state {
+            return Err(format!(
+                "{}: tick {} does not replay from the ticks before it",
+                args.out.display(),
+                line.tick
+            )
+            .into());
+        }
+        bus.send(states, WorldState::at(line.tick, ticks, at(&world.state()), previous))?;
+        let actions = line.actions.map(|a| Action::from_index(a).unwrap_or(Action::Stay));
+        let outcome = world.advance(actions);
+        end.see(&layout, &outcome.before, &outcome.outcome.state);
+        if at(&outcome.outcome.state) != line.next_state {
+            return Err(format!(
+                "{}: tick {} does not replay (another seed?)",
+                args.out.display(),
+                line.tick
+            )
+            .into());
+        }
+        previous = Some((line.actions, line.defaulted));
+    }
+    Ok(previous)
 }
 
 /// Waits for the launcher's start; false on stop or a signal.
