@@ -106,9 +106,33 @@ fn per_goal_table(summary: &Summary, readout: Readout, md: &mut String) {
 
 /// Renders `table1.md` and `table1.csv` into `dir`.
 pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
+    let headline_readout = summary.protocol.scoring.headline_readout;
+    let mut md = String::new();
+    heading(summary, &mut md);
+    main_table(summary, headline_readout, &mut md);
+    let _ = writeln!(
+        md,
+        "## Per grounding goal (LSMDP, readout `{}`)\n",
+        headline_readout.name()
+    );
+    per_goal_table(summary, headline_readout, &mut md);
+    if headline_readout != Readout::Final {
+        let _ = writeln!(md, "## At the final tick\n");
+        main_table(summary, Readout::Final, &mut md);
+        per_goal_table(summary, Readout::Final, &mut md);
+    }
+    breakdown_table(summary, headline_readout, &mut md);
+    claims_and_episodes(summary, headline_readout, &mut md);
+    notes(summary, &mut md);
+    let path = dir.join("table1.md");
+    std::fs::write(&path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    write_csv(summary, dir)
+}
+
+/// The title, what was run, and the records' coverage.
+fn heading(summary: &Summary, md: &mut String) {
     let p = &summary.protocol;
     let headline_readout = p.scoring.headline_readout;
-    let mut md = String::new();
     let _ = writeln!(md, "# Recognition accuracy (Table 1), ours beside the paper's\n");
     let _ = writeln!(
         md,
@@ -141,18 +165,10 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
         .map(|(m, [have, want])| format!("{m} {have}/{want}"))
         .collect();
     let _ = writeln!(md, "Records: {}.\n", coverage.join(", "));
-    main_table(summary, headline_readout, &mut md);
-    let _ = writeln!(
-        md,
-        "## Per grounding goal (LSMDP, readout `{}`)\n",
-        headline_readout.name()
-    );
-    per_goal_table(summary, headline_readout, &mut md);
-    if headline_readout != Readout::Final {
-        let _ = writeln!(md, "## At the final tick\n");
-        main_table(summary, Readout::Final, &mut md);
-        per_goal_table(summary, Readout::Final, &mut md);
-    }
+}
+
+/// Macro accuracy by video level, target and model, at `headline_readout`.
+fn breakdown_table(summary: &Summary, headline_readout: Readout, md: &mut String) {
     let _ = writeln!(
         md,
         "## By video level and target (readout `{}`, macro)\n",
@@ -192,6 +208,10 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
             .collect();
         let _ = writeln!(md, "| {level} | {target} | {} | {} |", model.name(), cells.join(" | "));
     }
+}
+
+/// The paper's claims judged, and the episodes' lengths beside its videos'.
+fn claims_and_episodes(summary: &Summary, headline_readout: Readout, md: &mut String) {
     let _ = writeln!(md, "\n## The paper's claims (readout `{}`)\n", headline_readout.name());
     for c in &summary.claims {
         let verdict = match c.held {
@@ -222,6 +242,10 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
             count("max_ticks")
         );
     }
+}
+
+/// What an observer cannot tell apart, the none slots, and the project's choices.
+fn notes(summary: &Summary, md: &mut String) {
     let _ = writeln!(md, "\n## What a model-based observer cannot tell apart\n");
     for (level, classes) in &summary.identical_classes {
         let text: Vec<String> = classes.iter().map(|c| c.join(" = ")).collect();
@@ -252,9 +276,10 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
     for line in OURS {
         let _ = writeln!(md, "- {line}");
     }
-    let path = dir.join("table1.md");
-    std::fs::write(&path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+}
 
+/// `table1.csv`: every row of the table, with the paper's figure.
+fn write_csv(summary: &Summary, dir: &Path) -> Result<(), String> {
     let mut csv = String::from("model,readout,type,n,macro,pooled,soft_macro,paper\n");
     for r in &summary.table {
         let t = TYPES.iter().position(|k| k.name() == r.kind).expect("a type");
