@@ -169,76 +169,17 @@ pub fn run(
     std::fs::create_dir_all(folder.dir.join("episodes"))
         .map_err(|e| format!("{}: cannot make the output folder: {e}", folder.dir.display()))?;
     let existing = RecordFile::read(&folder.records())?;
-    let protocol_text = serde_json::to_string_pretty(&setup.protocol).expect("a protocol serializes");
-    match std::fs::read_to_string(folder.protocol()) {
-        Ok(old) if resume => {
-            let old: Protocol = serde_json::from_str(&old)
-                .map_err(|e| format!("{}: not a protocol: {e}", folder.protocol().display()))?;
-            if old.hash() != setup.protocol.hash() {
-                return Err(format!(
-                    "{}: the records there were made under another protocol (hash {}, this run's {}); not resuming",
-                    folder.dir.display(),
-                    old.hash(),
-                    setup.protocol.hash()
-                ));
-            }
-        }
-        Ok(_) => {
-            return Err(format!(
-                "{} already holds an experiment; pass --resume to go on with it, or another --out",
-                folder.dir.display()
-            ));
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            if !existing.records.is_empty() || folder.index().exists() {
-                return Err(format!(
-                    "{}: no protocol.json, so no experiment to resume (its records, if any, cannot be told apart)",
-                    folder.dir.display()
-                ));
-            }
-            if resume {
-                progress.note(&format!("{}: nothing to resume there; starting", folder.dir.display()));
-            }
-            std::fs::write(folder.protocol(), protocol_text)
-                .map_err(|e| format!("{}: cannot write: {e}", folder.protocol().display()))?;
-        }
-        Err(e) => return Err(format!("{}: cannot read: {e}", folder.protocol().display())),
-    }
+    claim_folder(setup, folder, resume, &existing, progress)?;
     let mut have: BTreeSet<record::Key> = existing.records.iter().map(Record::key).collect();
     let mut out = Appender::open(&folder.records(), existing.whole_bytes)?;
     let (index, index_bytes) = record::read_lines::<EpisodeInfo>(&folder.index())?;
     let mut index_out = Appender::open(&folder.index(), index_bytes)?;
     let mut episodes: BTreeMap<String, EpisodeInfo> = index.into_iter().map(|e| (e.id.clone(), e)).collect();
     if let Some(from) = &setup.episodes_from {
-        let (theirs, _) = record::read_lines::<EpisodeInfo>(&from.join("index.jsonl"))?;
-        if theirs.is_empty() {
-            return Err(format!(
-                "--episodes {}: no index.jsonl of recorded episodes there",
-                from.display()
-            ));
-        }
-        for mut info in theirs {
-            if !episodes.contains_key(&info.id) {
-                info.record = from.join(&info.record).display().to_string();
-                index_out.append(std::slice::from_ref(&info))?;
-                episodes.insert(info.id.clone(), info);
-            }
-        }
+        borrow_episodes(from, &mut episodes, &mut index_out)?;
     }
 
-    let selected: Vec<Numbered> = setup
-        .protocol
-        .scenario_ids
-        .iter()
-        .map(|id| {
-            setup
-                .all_scenarios
-                .iter()
-                .find(|s| s.id == *id)
-                .cloned()
-                .ok_or_else(|| format!("unknown scenario {id}: {} has no such id", setup.protocol.scenarios))
-        })
-        .collect::<Result<_, _>>()?;
+    let selected = selected_scenarios(setup)?;
     let units = unit_order(&selected, &setup.protocol.video_levels, &setup.first);
 
     // Phase 1: episodes with the LSMDP and IP observers.
@@ -246,15 +187,7 @@ pub fn run(
         .into_iter()
         .filter(|m| setup.protocol.models.contains(m))
         .collect();
-    let missing = |u: &Unit, models: &[Model], have: &BTreeSet<record::Key>| -> Vec<(Robot, Model)> {
-        setup
-            .protocol
-            .targets
-            .iter()
-            .flat_map(|&t| models.iter().map(move |&m| (t, m)))
-            .filter(|&(t, m)| !have.contains(&(u.scenario.id, u.video_level, t, m)))
-            .collect()
-    };
+    let missing = |u: &Unit, models: &[Model], have: &BTreeSet<record::Key>| missing(setup, u, models, have);
     let todo: Vec<(Unit, Vec<(Robot, Model)>)> = units
         .iter()
         .filter_map(|u| {
@@ -299,43 +232,157 @@ pub fn run(
             .filter(|(_, n)| !n.is_empty())
             .collect();
         if !need.is_empty() {
-            let model = lstm_model(setup, folder, solvers, progress)?;
-            let paths = Paths::new(&setup.layout);
-            progress.phase("lstm records", need.len());
-            for (unit, targets) in &need {
-                let info = &episodes[&unit.id()];
-                let ticks = read_episode(folder, info)?;
-                let states = episode_states(&setup.layout, &ticks)?;
-                let started = Instant::now();
-                let mut records = Vec::new();
-                for &(target, _) in targets {
-                    let steps: Vec<[f32; lstm::FEATURES]> = states
-                        .iter()
-                        .map(|s| lstm::features(&setup.layout, &paths, s, target.index()))
-                        .collect();
-                    let readings: Vec<Reading> = model
-                        .predict(&steps)?
-                        .into_iter()
-                        .map(|q| Reading {
-                            interaction: crate::observe::Rows::Ungrounded(q),
-                            p_none: 0.0,
-                            goal_marginal: None,
-                            goal_pair: None,
-                        })
-                        .collect();
-                    let cost = Cost {
-                        solves: 0,
-                        cache_hits: 0,
-                        wall_s: started.elapsed().as_secs_f64(),
-                    };
-                    records.push(make_record(unit, info, target, Model::Lstm, None, &readings, cost));
-                }
-                out.append(&records)?;
-                progress.step(&format!("{}: {} lstm records", info.id, records.len()));
-            }
+            lstm_phase(setup, folder, &need, &episodes, &mut out, solvers, progress)?;
         }
     }
     finish(setup, folder)
+}
+
+/// The protocol's scenarios, in its order.
+fn selected_scenarios(setup: &Setup) -> Result<Vec<Numbered>, String> {
+    setup
+        .protocol
+        .scenario_ids
+        .iter()
+        .map(|id| {
+            setup
+                .all_scenarios
+                .iter()
+                .find(|s| s.id == *id)
+                .cloned()
+                .ok_or_else(|| format!("unknown scenario {id}: {} has no such id", setup.protocol.scenarios))
+        })
+        .collect()
+}
+
+/// The (target, model) records of `unit` among `models` that `have` lacks.
+fn missing(setup: &Setup, unit: &Unit, models: &[Model], have: &BTreeSet<record::Key>) -> Vec<(Robot, Model)> {
+    setup
+        .protocol
+        .targets
+        .iter()
+        .flat_map(|&t| models.iter().map(move |&m| (t, m)))
+        .filter(|&(t, m)| !have.contains(&(unit.scenario.id, unit.video_level, t, m)))
+        .collect()
+}
+
+/// Writes this run's protocol into `folder`, or, resuming, checks the one
+/// there is this run's: a folder holds one experiment.
+fn claim_folder(
+    setup: &Setup,
+    folder: &Folder,
+    resume: bool,
+    existing: &RecordFile,
+    progress: &dyn Progress,
+) -> Result<(), String> {
+    let protocol_text = serde_json::to_string_pretty(&setup.protocol).expect("a protocol serializes");
+    match std::fs::read_to_string(folder.protocol()) {
+        Ok(old) if resume => {
+            let old: Protocol = serde_json::from_str(&old)
+                .map_err(|e| format!("{}: not a protocol: {e}", folder.protocol().display()))?;
+            if old.hash() != setup.protocol.hash() {
+                return Err(format!(
+                    "{}: the records there were made under another protocol (hash {}, this run's {}); not resuming",
+                    folder.dir.display(),
+                    old.hash(),
+                    setup.protocol.hash()
+                ));
+            }
+        }
+        Ok(_) => {
+            return Err(format!(
+                "{} already holds an experiment; pass --resume to go on with it, or another --out",
+                folder.dir.display()
+            ));
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if !existing.records.is_empty() || folder.index().exists() {
+                return Err(format!(
+                    "{}: no protocol.json, so no experiment to resume (its records, if any, cannot be told apart)",
+                    folder.dir.display()
+                ));
+            }
+            if resume {
+                progress.note(&format!("{}: nothing to resume there; starting", folder.dir.display()));
+            }
+            std::fs::write(folder.protocol(), protocol_text)
+                .map_err(|e| format!("{}: cannot write: {e}", folder.protocol().display()))?;
+        }
+        Err(e) => return Err(format!("{}: cannot read: {e}", folder.protocol().display())),
+    }
+    Ok(())
+}
+
+/// Takes into the index the episodes recorded in `from` (`--episodes`)
+/// that it does not hold, so their records are made from them.
+fn borrow_episodes(
+    from: &Path,
+    episodes: &mut BTreeMap<String, EpisodeInfo>,
+    index_out: &mut Appender,
+) -> Result<(), String> {
+    let (theirs, _) = record::read_lines::<EpisodeInfo>(&from.join("index.jsonl"))?;
+    if theirs.is_empty() {
+        return Err(format!(
+            "--episodes {}: no index.jsonl of recorded episodes there",
+            from.display()
+        ));
+    }
+    for mut info in theirs {
+        if !episodes.contains_key(&info.id) {
+            info.record = from.join(&info.record).display().to_string();
+            index_out.append(std::slice::from_ref(&info))?;
+            episodes.insert(info.id.clone(), info);
+        }
+    }
+    Ok(())
+}
+
+/// Phase 2: the LSTM, trained once (or read back), reads every episode of
+/// `need` for its targets.
+fn lstm_phase(
+    setup: &Setup,
+    folder: &Folder,
+    need: &[(Unit, Vec<(Robot, Model)>)],
+    episodes: &BTreeMap<String, EpisodeInfo>,
+    out: &mut Appender,
+    solvers: &SolverFactory,
+    progress: &dyn Progress,
+) -> Result<(), String> {
+    let model = lstm_model(setup, folder, solvers, progress)?;
+    let paths = Paths::new(&setup.layout);
+    progress.phase("lstm records", need.len());
+    for (unit, targets) in need {
+        let info = &episodes[&unit.id()];
+        let ticks = read_episode(folder, info)?;
+        let states = episode_states(&setup.layout, &ticks)?;
+        let started = Instant::now();
+        let mut records = Vec::new();
+        for &(target, _) in targets {
+            let steps: Vec<[f32; lstm::FEATURES]> = states
+                .iter()
+                .map(|s| lstm::features(&setup.layout, &paths, s, target.index()))
+                .collect();
+            let readings: Vec<Reading> = model
+                .predict(&steps)?
+                .into_iter()
+                .map(|q| Reading {
+                    interaction: crate::observe::Rows::Ungrounded(q),
+                    p_none: 0.0,
+                    goal_marginal: None,
+                    goal_pair: None,
+                })
+                .collect();
+            let cost = Cost {
+                solves: 0,
+                cache_hits: 0,
+                wall_s: started.elapsed().as_secs_f64(),
+            };
+            records.push(make_record(unit, info, target, Model::Lstm, None, &readings, cost));
+        }
+        out.append(&records)?;
+        progress.step(&format!("{}: {} lstm records", info.id, records.len()));
+    }
+    Ok(())
 }
 
 /// Reads the records back, checks their truth, and writes the summary and tables.
