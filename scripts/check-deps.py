@@ -37,7 +37,7 @@ def members():
 
 def tree(crate, depth):
     out = subprocess.run(
-        ["cargo", "tree", "-p", crate, "-e", "normal", "--prefix", "none", "-f", "{p}", "--offline"]
+        ["cargo", "tree", "-p", crate, "-e", "normal", "--prefix", "none", "-f", "{p}", "--locked"]
         + (["--depth", str(depth)] if depth is not None else []),
         cwd=ROOT, capture_output=True, text=True, check=True,
     ).stdout
