@@ -23,9 +23,12 @@ fn assert_refused(args: &[&str], expected: &str) {
 fn bad_command_lines_are_one_line_and_exit_2() {
     assert_refused(
         &["run", "--prefix", "p", "--solver", "127.0.0.1:7447"],
-        "not a Zenoh endpoint",
+        "has no transport: write tcp/HOST:PORT",
     );
-    assert_refused(&["run", "--prefix", "p", "--solver", "udp/127.0.0.1:7447"], "not udp");
+    assert_refused(
+        &["run", "--prefix", "p", "--solver", "udp/127.0.0.1:7447"],
+        "names a transport other than tcp or tls",
+    );
     assert_refused(
         &["run", "--prefix", "bad.prefix", "--solver", "tcp/127.0.0.1:7447"],
         "bus prefix",
