@@ -86,7 +86,7 @@ pub(crate) fn run(cmd: RecordCommand) -> anyhow::Result<()> {
 
 /// Converts `input` into the format `out`'s ending names; returns the ticks.
 fn convert(input: &Path, out: &Path) -> anyhow::Result<usize> {
-    let lines = RecordLines::read(input).map_err(anyhow::Error::msg)?;
+    let lines = RecordLines::read(input).map_err(runtime::bad_input)?;
     if let Some(note) = &lines.cut_short {
         eprintln!(
             "lsmdp record: {note}; converting its {} complete ticks",
@@ -96,7 +96,7 @@ fn convert(input: &Path, out: &Path) -> anyhow::Result<usize> {
     let bytes = match out.extension().and_then(|e| e.to_str()) {
         Some("mcap") => {
             let header = serde_json::to_string(&lines.header)?;
-            mcap_record::from_record(&header, &lines.ticks).map_err(anyhow::Error::msg)?
+            mcap_record::from_record(&header, &lines.ticks).map_err(runtime::bad_input)?
         }
         Some("jsonl") => lines.to_jsonl().into_bytes(),
         _ => {

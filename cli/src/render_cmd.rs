@@ -39,7 +39,7 @@ fn parse_fps(text: &str) -> Result<f64, String> {
 }
 
 pub(crate) fn run(args: RenderArgs) -> anyhow::Result<()> {
-    let recording = Recording::open(&args.record, args.layout.as_deref()).map_err(anyhow::Error::msg)?;
+    let recording = Recording::open(&args.record, args.layout.as_deref()).map_err(runtime::bad_input)?;
     if let Some(note) = &recording.cut_short {
         eprintln!(
             "lsmdp render: {note}; drawing its {} complete ticks",

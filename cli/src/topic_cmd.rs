@@ -73,7 +73,7 @@ pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {
             json,
             count,
         } => {
-            let topic = Topic::parse(&service).map_err(anyhow::Error::msg)?;
+            let topic = Topic::parse(&service).map_err(runtime::bad_input)?;
             let mut sub = Subscription::open(&prefix, topic, "topic-echo").map_err(anyhow::Error::msg)?;
             let mut shown = 0u64;
             while let Some(messages) = sub.poll().map_err(anyhow::Error::msg)? {
@@ -92,7 +92,7 @@ pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {
             service,
             window,
         } => {
-            let topic = Topic::parse(&service).map_err(anyhow::Error::msg)?;
+            let topic = Topic::parse(&service).map_err(runtime::bad_input)?;
             let mut sub = Subscription::open(&prefix, topic, "topic-hz").map_err(anyhow::Error::msg)?;
             let mut rate = Rate::new(Duration::from_secs_f64(window));
             while let Some(messages) = sub.poll().map_err(anyhow::Error::msg)? {

@@ -74,7 +74,7 @@ impl LiveViewArgs {
             levels: [Some(robots[0].level), Some(robots[1].level)],
             live: true,
         }));
-        let viewer = Viewer::start(Arc::clone(&feed), &self.view_bind, self.view_port).map_err(anyhow::Error::msg)?;
+        let viewer = Viewer::start(Arc::clone(&feed), &self.view_bind, self.view_port).map_err(runtime::bad_input)?;
         Ok(Some((viewer, Assembler::new(episode.layout, feed, episode.ticks))))
     }
 }
@@ -83,7 +83,7 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
     // Ctrl-C ends the serving, not the process mid-answer.
     bus_schemas::termination_requested();
     if let Some(record) = &args.record {
-        let recording = Recording::open(record, args.layout.as_deref()).map_err(anyhow::Error::msg)?;
+        let recording = Recording::open(record, args.layout.as_deref()).map_err(runtime::bad_input)?;
         if let Some(note) = &recording.cut_short {
             eprintln!(
                 "lsmdp view: {note}; showing its {} complete ticks",
@@ -91,7 +91,7 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
             );
         }
         let viewer =
-            Viewer::start(Arc::new(Feed::replay(&recording)), &args.bind, args.port).map_err(anyhow::Error::msg)?;
+            Viewer::start(Arc::new(Feed::replay(&recording)), &args.bind, args.port).map_err(runtime::bad_input)?;
         emit(&format!(
             "lsmdp view: {} at {} (Ctrl-C to stop)\n",
             record.display(),
@@ -124,7 +124,7 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
         levels: [None, None],
         live: true,
     }));
-    let viewer = Viewer::start(Arc::clone(&feed), &args.bind, args.port).map_err(anyhow::Error::msg)?;
+    let viewer = Viewer::start(Arc::clone(&feed), &args.bind, args.port).map_err(runtime::bad_input)?;
     emit(&format!(
         "lsmdp view: following {prefix} at {} (Ctrl-C to stop)\n",
         viewer.url()
