@@ -74,7 +74,7 @@ pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {
             count,
         } => {
             let topic = Topic::parse(&service).map_err(runtime::bad_input)?;
-            let mut sub = Subscription::open(&prefix, topic, "topic-echo").map_err(anyhow::Error::msg)?;
+            let mut sub = Subscription::open(&prefix, topic, "topic-echo").map_err(runtime::bad_input)?;
             let mut shown = 0u64;
             while let Some(messages) = sub.poll().map_err(anyhow::Error::msg)? {
                 for m in messages {
@@ -93,7 +93,7 @@ pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {
             window,
         } => {
             let topic = Topic::parse(&service).map_err(runtime::bad_input)?;
-            let mut sub = Subscription::open(&prefix, topic, "topic-hz").map_err(anyhow::Error::msg)?;
+            let mut sub = Subscription::open(&prefix, topic, "topic-hz").map_err(runtime::bad_input)?;
             let mut rate = Rate::new(Duration::from_secs_f64(window));
             while let Some(messages) = sub.poll().map_err(anyhow::Error::msg)? {
                 if let Some(line) = rate.count(messages.len()) {
