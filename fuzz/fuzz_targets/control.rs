@@ -27,16 +27,15 @@ fuzz_target!(|data: &[u8]| {
             assert!(refusal.contains(&h.schema.to_string()) && refusal.contains(&SCHEMA_VERSION.to_string()));
         }
     }
-    let fresh = Command::new(c.command, c.token);
-    assert_eq!(
-        (fresh.schema, fresh.command, fresh.token),
-        (SCHEMA_VERSION, c.command, c.token)
-    );
-    // Every code the processes read is the code of what they read it as.
+    // Every code the processes read is the code of what they read it as,
+    // and a command made of it carries this schema.
     if let Some(kind) = c.kind() {
         assert_eq!(kind.code(), c.command);
         let made = Command::new(kind, c.token);
-        assert_eq!((made.command, made.token), (c.command, c.token));
+        assert_eq!(
+            (made.schema, made.command, made.token),
+            (SCHEMA_VERSION, c.command, c.token)
+        );
     }
     assert!(matches!(
         CommandKind::from_code(CommandKind::Gone(h.robot as usize).code()),
