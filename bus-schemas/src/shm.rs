@@ -15,8 +15,15 @@ pub(crate) fn file_prefix(prefix: &str) -> String {
 /// The endings of the files iceoryx2 makes for a run, from its
 /// configuration (the default one, which every process of a run uses), and
 /// the few its configuration does not name: its event services' management
-/// segment, and the context and owner lock of a node's monitor token.
-fn file_suffixes() -> Vec<String> {
+/// segment, and the context and owner lock of a node's monitor token. Read
+/// once: cleanup asks for them for every file it looks at.
+fn file_suffixes() -> &'static [String] {
+    static SUFFIXES: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    SUFFIXES.get_or_init(read_file_suffixes)
+}
+
+/// [`file_suffixes`], from the configuration.
+fn read_file_suffixes() -> Vec<String> {
     let config = Config::default();
     let (service, node) = (&config.global.service, &config.global.node);
     let monitor = node.monitor_suffix.to_string();

@@ -19,7 +19,7 @@ use crate::process::{
     log_path,
 };
 use crate::progress::{Console, Progress, report_hosts};
-use crate::restart::Decision;
+use crate::restart::{Decision, Exit};
 
 /// How a run ended.
 #[derive(Debug, PartialEq, Eq)]
@@ -317,7 +317,7 @@ impl Run<'_> {
                 ))?;
                 m.restart(bin_dir, self.out, self.commands.token)
             }
-            Decision::GiveUp if status.code() == Some(i32::from(bus_schemas::process::CANNOT_GO_ON)) => {
+            Decision::GiveUp if Exit::of(status) == Exit::CannotGoOn => {
                 let log = log_path(self.out, &m.spec);
                 bail!(
                     "{} cannot go on: {}; see {}",
