@@ -20,7 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MAX_FN = 80
 MAX_FILE = 600
 FN_RE = re.compile(r"^\s*(pub(\([^)]*\))?\s+)?(const\s+|async\s+|unsafe\s+|extern\s+\"C\"\s+)*fn\s+(\w+)")
-STRING_RESULT_RE = re.compile(r"Result<[^;{}=]*?,\s*String\s*>")
+STRING_RESULT_RE = re.compile(r"Result<(?:[^;{}=\[]|\[[^\]]*\])*?,\s*String\s*>")
 SERVICE_RE = re.compile(r"\"lsmdp/")
 
 

@@ -5,6 +5,7 @@ use clap::ValueEnum;
 use solver::reward::{BETA, GAMMA, MOVE_COST};
 use solver::solver::DEFAULT_BUDGET_BYTES;
 use solver::{BackendChoice, BackendOptions};
+use world::flag::{self, FlagValueError};
 use world::record::Parameters;
 
 use crate::social::PlannerConfig;
@@ -90,14 +91,13 @@ impl PlannerArgs {
 
     /// Checks values that did not come through the flags' parsers (a launch
     /// file's `[planner]`) by the same rules.
-    pub fn check(&self) -> Result<(), String> {
-        let field = |name: &str, e: String| format!("[planner] {name}: {e}");
-        parse_tol(&self.tol.to_string()).map_err(|e| field("tol", e))?;
-        parse_max_sweeps(&self.max_sweeps.to_string()).map_err(|e| field("max_sweeps", e))?;
-        solver::parse_threads(&self.threads.to_string()).map_err(|e| field("threads", e))?;
+    pub fn check(&self) -> Result<(), FieldValueError> {
+        check_field("planner", "tol", self.tol, parse_tol)?;
+        check_field("planner", "max_sweeps", self.max_sweeps, parse_max_sweeps)?;
+        check_field("planner", "threads", self.threads, solver::parse_threads)?;
         for (name, mib) in [("memory_mib", self.memory_mib), ("cache_mib", self.cache_mib)] {
             if let Some(m) = mib {
-                solver::parse_mib(&m.to_string()).map_err(|e| field(name, e))?;
+                check_field("planner", name, m, solver::parse_mib)?;
             }
         }
         Ok(())
@@ -162,10 +162,9 @@ impl PlannerArgs {
 impl PruneArgs {
     /// Checks values that did not come through the flags' parsers (a launch
     /// file's `[pruning]`) by the same rules.
-    pub fn check(&self) -> Result<(), String> {
-        parse_probability(&self.prune.to_string()).map_err(|e| format!("[pruning] prune: {e}"))?;
-        parse_top_k(&self.top_k.to_string()).map_err(|e| format!("[pruning] top_k: {e}"))?;
-        Ok(())
+    pub fn check(&self) -> Result<(), FieldValueError> {
+        check_field("pruning", "prune", self.prune, parse_probability)?;
+        check_field("pruning", "top_k", self.top_k, parse_top_k)
     }
 
     /// The flags again, as arguments for a child process.
@@ -195,33 +194,56 @@ impl PlannerConfig {
     }
 }
 
-fn parse_tol(text: &str) -> Result<f32, String> {
-    match text.parse::<f32>() {
-        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
-        _ => Err(format!("`{text}` is not a tolerance (a number >= 0)")),
-    }
+fn parse_tol(text: &str) -> Result<f32, FlagValueError> {
+    flag::number(
+        text,
+        |t: &f32| t.is_finite() && *t >= 0.0,
+        "a tolerance (a number >= 0)",
+    )
 }
 
-fn parse_max_sweeps(text: &str) -> Result<u32, String> {
+fn parse_max_sweeps(text: &str) -> Result<u32, FlagValueError> {
     let cap = solver::backend::MAX_SWEEPS;
-    match text.parse::<u32>() {
-        Ok(n) if (1..=cap).contains(&n) => Ok(n),
-        _ => Err(format!("`{text}` is not a sweep count from 1 to {cap}")),
-    }
+    flag::number(
+        text,
+        |n| (1..=cap).contains(n),
+        format!("a sweep count from 1 to {cap}"),
+    )
 }
 
-fn parse_top_k(text: &str) -> Result<u64, String> {
-    match text.parse::<u64>() {
-        Ok(n) if n >= 1 => Ok(n),
-        _ => Err(format!("`{text}` is not a hypothesis count (1 or more)")),
-    }
+fn parse_top_k(text: &str) -> Result<u64, FlagValueError> {
+    flag::number(text, |n| *n >= 1, "a hypothesis count (1 or more)")
 }
 
-fn parse_probability(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(p) if (0.0..1.0).contains(&p) => Ok(p),
-        _ => Err(format!("`{text}` is not a threshold in [0, 1)")),
-    }
+fn parse_probability(text: &str) -> Result<f64, FlagValueError> {
+    flag::number(text, |p| (0.0..1.0).contains(p), "a threshold in [0, 1)")
+}
+
+/// A launch file's `[planner]` or `[pruning]` value that its flag would not
+/// take: the field, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("[{section}] {field}: {problem}")]
+pub struct FieldValueError {
+    /// `planner` or `pruning`.
+    pub section: &'static str,
+    /// The field's name in the file.
+    pub field: &'static str,
+    /// What the flag's parser said of the value.
+    pub problem: Box<dyn std::error::Error + Send + Sync>,
+}
+
+/// The value of `field` in `section`, checked by its flag's `parse`r.
+fn check_field<T: ToString, E: Into<Box<dyn std::error::Error + Send + Sync>>, V>(
+    section: &'static str,
+    field: &'static str,
+    value: T,
+    parse: impl Fn(&str) -> Result<V, E>,
+) -> Result<(), FieldValueError> {
+    parse(&value.to_string()).map(drop).map_err(|e| FieldValueError {
+        section,
+        field,
+        problem: e.into(),
+    })
 }
 
 /// What drives a robot: all three speak the same services, so the world

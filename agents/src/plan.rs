@@ -152,7 +152,12 @@ impl Plan {
                         xy(layout, state.robots[me])
                     ))
                 })?,
-                Step::Push(goal) => push(layout, &state, me, *goal).map_err(fail)?,
+                Step::Push(goal) => push(layout, &state, me, *goal).ok_or_else(|| {
+                    fail(format!(
+                        "{} cannot be done from here, the other robot standing still",
+                        goal.name()
+                    ))
+                })?,
             };
             for a in moves {
                 state = solo_step(layout, &state, me, a);
@@ -182,13 +187,8 @@ fn walk(layout: &Layout, state: &State, me: usize, target: Cell) -> Option<Vec<A
 }
 
 /// The fewest moves of robot `me` that get `goal` done, pushing what it must.
-fn push(layout: &Layout, state: &State, me: usize, goal: Goal) -> Result<Vec<Action>, String> {
-    shortest(layout, state, me, true, |s| goal.is_satisfied(layout, s)).ok_or_else(|| {
-        format!(
-            "{} cannot be done from here, the other robot standing still",
-            goal.name()
-        )
-    })
+fn push(layout: &Layout, state: &State, me: usize, goal: Goal) -> Option<Vec<Action>> {
+    shortest(layout, state, me, true, |s| goal.is_satisfied(layout, s))
 }
 
 /// Breadth-first search over the states robot `me` can bring about alone

@@ -6,12 +6,15 @@
 use bus_schemas::WorldState;
 use world::{Action, Layout, State};
 
+/// A world message whose state does not fit the layout: the robot refuses it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the world sent an invalid state: {0}")]
+pub struct InvalidWorldState(pub world::state::StateError);
+
 /// The state a world message carries, checked against the layout (a robot's
 /// check of what the world publishes).
-pub fn state_of(layout: &Layout, msg: &WorldState) -> Result<State, String> {
-    layout
-        .state_from_flat(msg.state)
-        .map_err(|e| format!("the world sent an invalid state: {e}"))
+pub fn state_of(layout: &Layout, msg: &WorldState) -> Result<State, InvalidWorldState> {
+    layout.state_from_flat(msg.state).map_err(InvalidWorldState)
 }
 
 /// The joint action that led to a world message's state (an action number

@@ -15,7 +15,7 @@ use bus_schemas::{Bus, Role, SolverStatsMsg, Sub};
 use runtime::process::{RunCommands, child_command};
 use solver::BackendChoice;
 
-use crate::loadtest_report::{ClientReport, SolverSide, Summary};
+use crate::loadtest_report::{ClientFailure, ClientReport, SolverSide, Summary};
 use runtime::Failed;
 use runtime::console::emit;
 use world::layout::LayoutArg;
@@ -64,11 +64,12 @@ pub struct LoadtestArgs {
     sweep_clients: Option<Vec<u32>>,
 }
 
-fn parse_seconds(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(s) if s > 0.0 && s.is_finite() => Ok(s),
-        _ => Err(format!("expected a positive number of seconds, got `{text}`")),
-    }
+fn parse_seconds(text: &str) -> Result<f64, world::flag::FlagValueError> {
+    world::flag::number(
+        text,
+        |s: &f64| *s > 0.0 && s.is_finite(),
+        "a positive number of seconds",
+    )
 }
 
 /// The clients' levels, in turn.
@@ -247,6 +248,54 @@ fn start_solver(
     Ok(OwnSolver { child, backend, token })
 }
 
+/// The clients started, each with its number and level, and the rogues
+/// (killed when dropped).
+type Started = (Vec<(u32, u8, Option<Child>)>, KillOnDrop);
+
+/// Starts `clients` clients, playing `levels` in turn, and the rogues,
+/// their reports and logs in `work`.
+fn start_clients(
+    args: &LoadtestArgs,
+    clients: u32,
+    levels: &[u8],
+    bin_dir: &Path,
+    work: &Path,
+    prefix: &str,
+) -> anyhow::Result<Started> {
+    let start = |k: u32, extra: &[String], stdout: Stdio, log: String| -> anyhow::Result<Child> {
+        client_command(args, bin_dir, prefix, k)?
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(stdout)
+            .stderr(File::create(work.join(log))?)
+            .spawn()
+            .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))
+    };
+    let mut children = Vec::new();
+    for k in 0..clients {
+        let level = levels[k as usize % levels.len()];
+        let end = match args.requests {
+            Some(n) => ["--batches".to_string(), n.to_string()],
+            None => ["--duration-ms".to_string(), ((args.duration * 1e3) as u64).to_string()],
+        };
+        let extra = [&["--level".to_string(), level.to_string()][..], &end].concat();
+        // The report goes to a file, not a pipe: a pipe read only after the
+        // client exits fills (64 KiB of latencies) and blocks the client.
+        let report = File::create(work.join(format!("client-{k}.json")))?;
+        children.push((
+            k,
+            level,
+            Some(start(k, &extra, report.into(), format!("client-{k}.log"))?),
+        ));
+    }
+    let rogue = ["--rogue", "--batches", "1000000"].map(String::from);
+    let rogues = (clients..clients + args.rogue)
+        .map(|k| start(k, &rogue, Stdio::null(), format!("rogue-{k}.log")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    // Rogues end with the others (their batches are abandoned then).
+    Ok((children, KillOnDrop(rogues)))
+}
+
 /// Starts the clients, shows progress until all have ended, and sums up.
 #[allow(clippy::too_many_arguments)]
 fn drive(
@@ -267,39 +316,7 @@ fn drive(
     while let Some(s) = stats.receive()? {
         first = Some(*s);
     }
-    let mut children = Vec::new();
-    for k in 0..clients {
-        let level = levels[k as usize % levels.len()];
-        let mut command = client_command(args, bin_dir, prefix, k)?;
-        command.args(["--level", &level.to_string()]);
-        match args.requests {
-            Some(n) => command.args(["--batches", &n.to_string()]),
-            None => command.args(["--duration-ms", &((args.duration * 1e3) as u64).to_string()]),
-        };
-        let child = command
-            .stdin(Stdio::null())
-            // The report goes to a file, not a pipe: a pipe read only after the
-            // client exits fills (64 KiB of latencies) and blocks the client.
-            .stdout(File::create(work.join(format!("client-{k}.json")))?)
-            .stderr(File::create(work.join(format!("client-{k}.log")))?)
-            .spawn()
-            .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))?;
-        children.push((k, level, Some(child)));
-    }
-    let mut rogues = Vec::new();
-    for k in clients..clients + args.rogue {
-        let mut command = client_command(args, bin_dir, prefix, k)?;
-        command.args(["--rogue", "--batches", "1000000"]);
-        let rogue = command
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(File::create(work.join(format!("rogue-{k}.log")))?)
-            .spawn()
-            .with_context(|| format!("cannot start {}", bin_dir.join("lsmdp-loadclient").display()))?;
-        rogues.push(rogue);
-    }
-    // Rogues end with the others (their batches are abandoned then).
-    let _rogues = KillOnDrop(rogues);
+    let (mut children, _rogues) = start_clients(args, clients, levels, bin_dir, work, prefix)?;
     let started = Instant::now();
     let live = std::io::stderr().is_terminal();
     let mut shown = Instant::now();
@@ -324,19 +341,7 @@ fn drive(
                 let _ = child.kill();
             }
             let Some(status) = child.try_wait()? else { continue };
-            let report = if status.success() {
-                std::fs::read_to_string(work.join(format!("client-{k}.json")))
-                    .map_err(|e| e.to_string())
-                    .and_then(|out| serde_json::from_str::<ClientReport>(out.trim()).map_err(|e| e.to_string()))
-                    .map_err(|e| format!("an unreadable report: {e}"))
-            } else {
-                Err(format!(
-                    "{}; see {}",
-                    runtime::process::describe(status),
-                    work.join(format!("client-{k}.log")).display()
-                ))
-            };
-            reports.push((*k, *level, report));
+            reports.push((*k, *level, client_outcome(work, *k, status)));
             *slot = None;
         }
         if shown.elapsed() >= Duration::from_secs(1) {
@@ -353,14 +358,7 @@ fn drive(
         eprintln!();
     }
     reports.sort_by_key(|r| r.0);
-    let (first, last) = (first.unwrap_or_default(), last.unwrap_or_default());
-    let solver = SolverSide {
-        backups: last.backups.saturating_sub(first.backups),
-        table_bytes: last.table_bytes,
-        evicted: last.evicted.saturating_sub(first.evicted),
-        busy: last.busy.saturating_sub(first.busy),
-        abandoned: last.abandoned.saturating_sub(first.abandoned),
-    };
+    let solver = solver_side(first.unwrap_or_default(), last.unwrap_or_default());
     let backend = match own {
         Some(own) => own.backend.clone(),
         None => format!("attached on {prefix}"),
@@ -378,6 +376,31 @@ fn drive(
         args.rogue,
         solver,
     ))
+}
+
+/// What client `k`, ended with `status`, reported in `work`.
+fn client_outcome(work: &Path, k: u32, status: std::process::ExitStatus) -> Result<ClientReport, ClientFailure> {
+    if !status.success() {
+        return Err(ClientFailure::Exited {
+            how: runtime::process::describe(status),
+            log: work.join(format!("client-{k}.log")),
+        });
+    }
+    std::fs::read_to_string(work.join(format!("client-{k}.json")))
+        .map_err(|e| e.to_string())
+        .and_then(|out| serde_json::from_str::<ClientReport>(out.trim()).map_err(|e| e.to_string()))
+        .map_err(ClientFailure::UnreadableReport)
+}
+
+/// The solver's share of the test: its counters at the end less those at the start.
+fn solver_side(first: SolverStatsMsg, last: SolverStatsMsg) -> SolverSide {
+    SolverSide {
+        backups: last.backups.saturating_sub(first.backups),
+        table_bytes: last.table_bytes,
+        evicted: last.evicted.saturating_sub(first.evicted),
+        busy: last.busy.saturating_sub(first.busy),
+        abandoned: last.abandoned.saturating_sub(first.abandoned),
+    }
 }
 
 /// An `lsmdp-loadclient` numbered `k` on `prefix`, on the test's layout,

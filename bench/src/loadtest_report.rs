@@ -32,7 +32,7 @@ pub fn parse_mix(text: &str, origin: &str) -> Result<Vec<u8>, world::InputError>
         .iter()
         .map(|l| {
             world::episode::parse_level(&l.get_ref().to_string())
-                .map_err(|e| world::InputError::at(origin, text, Some(l.span().start), e))
+                .map_err(|e| world::InputError::at(origin, text, Some(l.span().start), e.to_string()))
         })
         .collect()
 }
@@ -158,13 +158,29 @@ pub struct Summary {
     pub solver: SolverSide,
 }
 
+/// Why a client of the load test gave no report.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientFailure {
+    /// It ended with a report that is not one (the read or parse error).
+    #[error("an unreadable report: {0}")]
+    UnreadableReport(String),
+    /// It failed or was killed: how, and the log that says why.
+    #[error("{how}; see {}", log.display())]
+    Exited {
+        /// Its exit, as `runtime::process::describe` says it.
+        how: String,
+        /// Its log file.
+        log: std::path::PathBuf,
+    },
+}
+
 impl Summary {
     /// Puts the clients' reports (`Err`: why one did not report) together.
     pub fn new(
         machine: String,
         backend: String,
         layout: String,
-        reports: Vec<(u32, u8, Result<ClientReport, String>)>,
+        reports: Vec<(u32, u8, Result<ClientReport, ClientFailure>)>,
         rogues: u32,
         solver: SolverSide,
     ) -> Summary {
@@ -203,7 +219,7 @@ impl Summary {
                     exchanges: ExchangeCounts::default(),
                     latency: None,
                     last_answer_s: 0.0,
-                    failed: Some(why.clone()),
+                    failed: Some(why.to_string()),
                 },
             };
             per_client.push(line);

@@ -299,7 +299,7 @@ fn judge(
         match world::record::comparable(&record) {
             Ok(lines) if lines == reference => report.equal = true,
             Ok(_) => report.problem = Some("the record differs from the undisturbed run's".into()),
-            Err(e) => report.problem = Some(e),
+            Err(e) => report.problem = Some(e.to_string()),
         }
     }
 }

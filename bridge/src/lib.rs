@@ -9,6 +9,7 @@
 //! in shared memory, in frames that carry the schema version
 //! (`bus_schemas::frame`), under keys that keep runs apart (`keys`).
 
+mod host_pool;
 pub mod inbox;
 pub mod keys;
 pub mod relay;
@@ -49,21 +50,18 @@ pub(crate) fn next_round(
 }
 
 /// Why a bridge stopped.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum Failure {
     /// Nothing a restart would mend (no usable solver host): the launcher
     /// ends the run with this reason.
+    #[error("{0}")]
     CannotGoOn(String),
+    /// Its Zenoh session did not open.
+    #[error(transparent)]
+    Session(#[from] session::SessionError),
     /// Anything else.
+    #[error("{0}")]
     Error(String),
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Failure::CannotGoOn(why) | Failure::Error(why) => f.write_str(why),
-        }
-    }
 }
 
 impl From<bus_schemas::BusError> for Failure {

@@ -12,16 +12,16 @@
 //! sent again to the next host chosen so; that host lacks the robot's
 //! tables, and the robot rebuilds them as it does after a solver restart.
 
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
     ActiveSolve, Bus, FALLBACK_POLL, HostEvent, HostReport, MAX_BATCH, Pub, Role, SolveRequestMsg, SolveResultMsg,
-    SolverStatsMsg,
+    SolveServer, SolverStatsMsg,
 };
 use zenoh::Wait;
 use zenoh::query::{ConsolidationMode, Reply};
 
+use crate::host_pool::HostPool;
 use crate::inbox::{Postbox, inbox};
 use crate::keys::{self, HostToken};
 use crate::{Common, Failure, session};
@@ -38,27 +38,38 @@ pub struct RunOptions {
     pub host_timeout: Duration,
 }
 
+/// Why a host's reply to a batch is not the batch's answers.
+#[derive(Debug, thiserror::Error)]
+enum ReplyProblem {
+    /// The host refused it, in its own words.
+    #[error("{0}")]
+    Refused(String),
+    /// Answers of another schema version.
+    #[error("its answer: {0}")]
+    Schema(FrameError),
+    /// Bytes that are not a frame of answers.
+    #[error("its answer is not a frame of answers: {0}")]
+    Malformed(String),
+    /// Not one answer per request.
+    #[error("{got} answers for a batch of {asked}")]
+    Count {
+        /// The answers that came.
+        got: usize,
+        /// The requests of the batch.
+        asked: usize,
+    },
+}
+
 /// What Zenoh delivers to the loop.
 enum Event {
     /// A solver host's token appeared (true) or went.
     Host(String, bool),
     /// A reply to query `id`: an answer frame, or a host's refusal.
-    Reply(u64, Result<Vec<u8>, String>),
+    Reply(u64, Result<Vec<u8>, ReplyProblem>),
     /// Query `id` is over (after its replies, if any).
     Ended(u64),
     /// A host's counters, by the key they came on.
     Stats(String, Vec<u8>),
-}
-
-/// A solver host serving this run.
-struct Host {
-    token: HostToken,
-    /// This run's robots whose batches it serves.
-    clients: usize,
-    /// Batches waiting at its solver, as its last counters said.
-    queued: u64,
-    /// When it was found: ties go to the first.
-    order: u64,
 }
 
 /// A robot's batch between the run's bus and a host.
@@ -125,8 +136,7 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
         postbox,
         reports,
         stats_out,
-        hosts: HashMap::new(),
-        assigned: HashMap::new(),
+        hosts: HostPool::new(schema, options.common.fingerprint),
         batches: Vec::new(),
         next_id: 0,
         refused: Vec::new(),
@@ -152,20 +162,7 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
             // Ready once a host can serve: the launcher starts the world then.
             hello = Some(bus.say_hello(Role::Solver, 0)?);
         }
-        while let Some(active) = server.receive().map_err(crate::receive_failed)? {
-            let requests = active.payload().to_vec();
-            run.batches.push(Batch {
-                client: active.origin().value(),
-                active,
-                requests,
-                sent: None,
-                not_before: Instant::now(),
-                failures: 0,
-                avoid: None,
-            });
-        }
-        // A robot that left (or gave up on a batch and sent it again) drops its request.
-        run.batches.retain(|b| b.active.is_connected());
+        run.take_batches(&server)?;
         run.dispatch();
     }
 }
@@ -179,10 +176,8 @@ struct Run<'a> {
     postbox: Postbox<Event>,
     reports: Pub<HostReport>,
     stats_out: Pub<SolverStatsMsg>,
-    /// Usable hosts by Zenoh id.
-    hosts: HashMap<String, Host>,
-    /// Which host serves each robot's client.
-    assigned: HashMap<u128, String>,
+    /// The usable hosts, and which serves each robot.
+    hosts: HostPool,
     batches: Vec<Batch>,
     next_id: u64,
     /// Why hosts were refused, for the message if none is usable.
@@ -232,51 +227,25 @@ impl Run<'_> {
     }
 
     fn host_up(&mut self, token: HostToken) {
-        let refusal = if token.schema != self.schema {
-            Some(format!(
-                "it speaks bus schema version {}, this build speaks version {}",
-                token.schema, self.schema
-            ))
-        } else if token.fingerprint != self.options.common.fingerprint {
-            Some(format!(
-                "it serves another layout (fingerprint {:016x}, this run's is {:016x})",
-                token.fingerprint, self.options.common.fingerprint
-            ))
-        } else {
-            None
-        };
-        if let Some(why) = refusal {
-            let line = format!("refused solver host {}: {why}", token.describe());
-            eprintln!("lsmdp-bridge: {line}");
-            self.report(HostEvent::Refused, &token, 0);
-            self.refused.push(line);
-            return;
+        match self.hosts.join(token.clone()) {
+            Ok(true) => {
+                eprintln!("lsmdp-bridge: solver host {} joined", token.describe());
+                self.report(HostEvent::Joined, &token, 0);
+            }
+            Ok(false) => {} // announced again: it keeps its robots
+            Err(why) => {
+                let line = format!("refused solver host {}: {why}", token.describe());
+                eprintln!("lsmdp-bridge: {line}");
+                self.report(HostEvent::Refused, &token, 0);
+                self.refused.push(line);
+            }
         }
-        if self.hosts.contains_key(&token.zid) {
-            return; // announced again: it keeps its robots
-        }
-        eprintln!("lsmdp-bridge: solver host {} joined", token.describe());
-        self.report(HostEvent::Joined, &token, 0);
-        let order = self.next_id;
-        self.next_id += 1;
-        self.hosts.insert(
-            token.zid.clone(),
-            Host {
-                token,
-                clients: 0,
-                queued: 0,
-                order,
-            },
-        );
     }
 
     fn host_down(&mut self, token: &HostToken) {
-        if self.hosts.remove(&token.zid).is_none() {
+        let Some(moved) = self.hosts.leave(&token.zid) else {
             return;
-        }
-        let before = self.assigned.len();
-        self.assigned.retain(|_, zid| *zid != token.zid);
-        let moved = before - self.assigned.len();
+        };
         for b in self
             .batches
             .iter_mut()
@@ -299,13 +268,32 @@ impl Run<'_> {
         }
     }
 
+    /// Takes the batches the run's robots sent since the last round, and
+    /// drops those whose robot left (or gave up on one and sent it again).
+    fn take_batches(&mut self, server: &SolveServer) -> Result<(), Failure> {
+        while let Some(active) = server.receive().map_err(crate::receive_failed)? {
+            let requests = active.payload().to_vec();
+            self.batches.push(Batch {
+                client: active.origin().value(),
+                active,
+                requests,
+                sent: None,
+                not_before: Instant::now(),
+                failures: 0,
+                avoid: None,
+            });
+        }
+        self.batches.retain(|b| b.active.is_connected());
+        Ok(())
+    }
+
     fn report(&self, event: HostEvent, token: &HostToken, clients: u32) {
         let report = HostReport::new(event, &token.describe(), clients);
         let _ = self.bus.send(&self.reports, report);
     }
 
     /// An answer (or a refusal) from a host for query `id`.
-    fn reply(&mut self, id: u64, reply: Result<Vec<u8>, String>) {
+    fn reply(&mut self, id: u64, reply: Result<Vec<u8>, ReplyProblem>) {
         let Some(i) = self
             .batches
             .iter()
@@ -315,16 +303,15 @@ impl Run<'_> {
         };
         let answers = reply.and_then(|bytes| {
             let answers = frame::decode::<SolveResultMsg>(&bytes, MAX_BATCH).map_err(|e| match e {
-                FrameError::Schema(_) => format!("its answer: {e}"),
-                FrameError::Malformed(why) => format!("its answer is not a frame of answers: {why}"),
+                FrameError::Schema(_) => ReplyProblem::Schema(e),
+                FrameError::Malformed(why) => ReplyProblem::Malformed(why),
             })?;
             match answers.len() == self.batches[i].requests.len() {
                 true => Ok(answers),
-                false => Err(format!(
-                    "{} answers for a batch of {}",
-                    answers.len(),
-                    self.batches[i].requests.len()
-                )),
+                false => Err(ReplyProblem::Count {
+                    got: answers.len(),
+                    asked: self.batches[i].requests.len(),
+                }),
             }
         });
         match answers {
@@ -342,7 +329,7 @@ impl Run<'_> {
                 // Its robot tries another host next, if there is one.
                 batch.avoid = Some(host.clone());
                 let client = batch.client;
-                self.unassign(client);
+                self.hosts.unassign(client);
             }
         }
     }
@@ -379,10 +366,11 @@ impl Run<'_> {
                     let _keep = &ended; // dropped, and so posted, when the query ends
                     let reply = match reply.result() {
                         Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
-                        Err(e) => Err(e
-                            .payload()
-                            .try_to_string()
-                            .map_or_else(|_| "a refusal".into(), |s| s.into_owned())),
+                        Err(e) => Err(ReplyProblem::Refused(
+                            e.payload()
+                                .try_to_string()
+                                .map_or_else(|_| "a refusal".into(), |s| s.into_owned()),
+                        )),
                     };
                     post.post(Event::Reply(id, reply));
                 })
@@ -412,32 +400,14 @@ impl Run<'_> {
     /// The host serving `client`, chosen now if it has none (another than
     /// `avoid`, the host that last failed it, when there is one).
     fn host_for(&mut self, client: u128, avoid: Option<&str>) -> Option<String> {
-        if let Some(zid) = self.assigned.get(&client) {
-            return Some(zid.clone());
+        let (host, chosen_now) = self.hosts.host_for(client, avoid)?;
+        if chosen_now {
+            eprintln!(
+                "lsmdp-bridge: a robot's batches go to solver host {}",
+                host.token.describe()
+            );
         }
-        let others = self.hosts.keys().any(|z| Some(z.as_str()) != avoid);
-        let host = self
-            .hosts
-            .values_mut()
-            .filter(|h| !others || Some(h.token.zid.as_str()) != avoid)
-            .min_by_key(|h| (h.clients, h.queued, h.order))?;
-        host.clients += 1;
-        let zid = host.token.zid.clone();
-        eprintln!(
-            "lsmdp-bridge: a robot's batches go to solver host {}",
-            host.token.describe()
-        );
-        self.assigned.insert(client, zid.clone());
-        Some(zid)
-    }
-
-    /// Takes `client` off its host: it is chosen again at its next batch.
-    fn unassign(&mut self, client: u128) {
-        if let Some(zid) = self.assigned.remove(&client)
-            && let Some(host) = self.hosts.get_mut(&zid)
-        {
-            host.clients = host.clients.saturating_sub(1);
-        }
+        Some(host.token.zid.clone())
     }
 
     /// Why the bridge gives up: no usable host for `host_timeout`.

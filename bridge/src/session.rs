@@ -8,10 +8,12 @@ use zenoh::{Config, Session, Wait};
 /// (Zenoh endpoints, such as `tcp/127.0.0.1:7447`). `config`, a Zenoh JSON5
 /// configuration file (for TLS: see the README), is read first; these
 /// settings go over it.
-pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Path>) -> Result<Session, String> {
+pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Path>) -> Result<Session, SessionError> {
     let mut c = match config {
-        Some(path) => Config::from_file(path)
-            .map_err(|e| format!("{}: not a Zenoh configuration: {}", path.display(), one_line(&e)))?,
+        Some(path) => Config::from_file(path).map_err(|e| SessionError::Config {
+            path: path.to_path_buf(),
+            problem: one_line(&e),
+        })?,
         None => Config::default(),
     };
     let json = |items: &[String]| {
@@ -38,16 +40,58 @@ pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Pa
         ),
     ];
     for (key, value) in settings {
-        c.insert_json5(key, &value)
-            .map_err(|e| format!("Zenoh setting {key} = {value}: {}", one_line(&e)))?;
+        c.insert_json5(key, &value).map_err(|e| SessionError::Setting {
+            key,
+            value: value.clone(),
+            problem: one_line(&e),
+        })?;
     }
-    zenoh::open(c).wait().map_err(|e| {
-        let endpoints = listen.join(", ");
-        format!(
-            "cannot open the Zenoh session (listening on {endpoints}): {}",
-            one_line(&e)
-        )
+    zenoh::open(c).wait().map_err(|e| SessionError::Open {
+        listening: listen.join(", "),
+        problem: one_line(&e),
     })
+}
+
+/// Why a bridge's Zenoh session did not open.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// The `--zenoh-config` file is not one Zenoh reads.
+    #[error("{}: not a Zenoh configuration: {problem}", path.display())]
+    Config {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Zenoh's reason, in one line.
+        problem: String,
+    },
+    /// A setting the bridge puts over the file was refused.
+    #[error("Zenoh setting {key} = {value}: {problem}")]
+    Setting {
+        /// The setting's key.
+        key: &'static str,
+        /// Its value, in JSON5.
+        value: String,
+        /// Zenoh's reason, in one line.
+        problem: String,
+    },
+    /// Zenoh could not open the session (a port in use, say).
+    #[error("cannot open the Zenoh session (listening on {listening}): {problem}")]
+    Open {
+        /// The endpoints it was to listen on.
+        listening: String,
+        /// Zenoh's reason, in one line.
+        problem: String,
+    },
+}
+
+/// An endpoint a bridge cannot use.
+#[derive(Debug, thiserror::Error)]
+pub enum UnusableEndpoint {
+    /// Not an endpoint at all.
+    #[error(transparent)]
+    Grammar(#[from] bus_schemas::endpoint::EndpointError),
+    /// A TLS endpoint, and this build has no TLS.
+    #[error("`{0}`: this build has no TLS (build lsmdp-bridge with --features bridge/tls)")]
+    NoTls(String),
 }
 
 /// A Zenoh error as one line, without the source location it carries.
@@ -70,12 +114,10 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
 /// Checks one endpoint as `--listen` and `--solver` take it
 /// ([`bus_schemas::endpoint`]'s grammar), and that this build carries its
 /// transport.
-pub fn parse_endpoint(text: &str) -> Result<String, String> {
-    let endpoint = bus_schemas::endpoint::parse_endpoint(text).map_err(|e| e.to_string())?;
+pub fn parse_endpoint(text: &str) -> Result<String, UnusableEndpoint> {
+    let endpoint = bus_schemas::endpoint::parse_endpoint(text)?;
     match endpoint.split_once('/') {
-        Some(("tls", _)) if !cfg!(feature = "tls") => Err(format!(
-            "`{text}`: this build has no TLS (build lsmdp-bridge with --features bridge/tls)"
-        )),
+        Some(("tls", _)) if !cfg!(feature = "tls") => Err(UnusableEndpoint::NoTls(text.to_string())),
         _ => Ok(endpoint),
     }
 }

@@ -52,18 +52,28 @@ impl Topic {
         }
     }
 
-    /// The topic named `name`, or a line listing the names there are.
-    pub fn parse(name: &str) -> Result<Topic, String> {
-        Topic::ALL.into_iter().find(|t| t.name() == name).ok_or_else(|| {
-            let names: Vec<String> = Topic::ALL.iter().map(|t| t.name()).collect();
-            let others = [SOLVE, TABLE, WAKE];
-            let why = if others.contains(&name) {
-                "carries requests or wake-ups, not messages to echo"
-            } else {
-                "is no topic of a run"
-            };
-            format!("`{name}` {why}; the topics are {}", names.join(", "))
-        })
+    /// The topic named `name`, or the error listing the names there are.
+    pub fn parse(name: &str) -> Result<Topic, UnknownTopic> {
+        Topic::ALL
+            .into_iter()
+            .find(|t| t.name() == name)
+            .ok_or_else(|| UnknownTopic(name.to_string()))
+    }
+}
+
+/// A name that is no topic of a run; its message lists the ones there are.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub struct UnknownTopic(pub String);
+
+impl std::fmt::Display for UnknownTopic {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<String> = Topic::ALL.iter().map(|t| t.name()).collect();
+        let why = if [SOLVE, TABLE, WAKE].contains(&self.0.as_str()) {
+            "carries requests or wake-ups, not messages to echo"
+        } else {
+            "is no topic of a run"
+        };
+        write!(f, "`{}` {why}; the topics are {}", self.0, names.join(", "))
     }
 }
 

@@ -163,16 +163,19 @@ pub fn termination_requested() -> bool {
     termination_flag().load(std::sync::atomic::Ordering::Relaxed)
 }
 
+/// A bus prefix that is not 1 to 32 letters, digits, `_` or `-`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("bus prefix `{0}` must be 1 to 32 letters, digits, `_` or `-`")]
+pub struct PrefixError(pub String);
+
 /// Checks a run's bus prefix (also the `--prefix` flags' parser): 1 to 32
 /// letters, digits, `_` or `-`.
-pub fn parse_prefix(prefix: &str) -> Result<String, String> {
+pub fn parse_prefix(prefix: &str) -> Result<String, PrefixError> {
     let valid = !prefix.is_empty()
         && prefix.len() <= 32
         && prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b"_-".contains(&b));
     if !valid {
-        return Err(format!(
-            "bus prefix `{prefix}` must be 1 to 32 letters, digits, `_` or `-`"
-        ));
+        return Err(PrefixError(prefix.to_string()));
     }
     Ok(prefix.to_string())
 }
@@ -180,7 +183,7 @@ pub fn parse_prefix(prefix: &str) -> Result<String, String> {
 /// The iceoryx2 configuration of the run with `prefix`: the defaults, not a
 /// config file (every process of a run must agree), under the run's prefix.
 pub(crate) fn run_config(prefix: &str) -> Result<Config, BusError> {
-    parse_prefix(prefix).map_err(BusError)?;
+    parse_prefix(prefix).map_err(|e| BusError(e.to_string()))?;
     let mut config = Config::default();
     config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
     Ok(config)

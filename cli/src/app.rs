@@ -123,13 +123,18 @@ fn one_line(text: &str) -> String {
 }
 
 /// Parses `X,Y` into two integers (checked against a layout later).
-pub fn parse_xy(text: &str) -> Result<[i64; 2], String> {
+pub fn parse_xy(text: &str) -> Result<[i64; 2], XyFlagError> {
     let parts: Result<Vec<i64>, _> = text.split(',').map(|s| s.trim().parse::<i64>()).collect();
     match parts.as_deref() {
         Ok(&[x, y]) => Ok([x, y]),
-        _ => Err(format!("expected X,Y (two integers), got `{text}`")),
+        _ => Err(XyFlagError(text.to_string())),
     }
 }
+
+/// A cell flag's value that is not two integers.
+#[derive(Debug, thiserror::Error)]
+#[error("expected X,Y (two integers), got `{0}`")]
+pub struct XyFlagError(pub String);
 
 /// Adds the flag's name to an error about its value.
 pub fn flag<T, E: std::fmt::Display>(name: &str, result: Result<T, E>) -> anyhow::Result<T> {

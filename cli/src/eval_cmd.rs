@@ -125,13 +125,10 @@ pub(crate) struct RecognitionArgs {
     dry_run: bool,
 }
 
-fn parse_top_k(text: &str) -> Result<u64, String> {
+fn parse_top_k(text: &str) -> Result<u64, world::flag::FlagValueError> {
     match text {
         "all" => Ok(48),
-        _ => match text.parse::<u64>() {
-            Ok(n) if n >= 1 => Ok(n),
-            _ => Err(format!("`{text}` is not a hypothesis count (1 or more, or all)")),
-        },
+        _ => world::flag::number(text, |n| *n >= 1, "a hypothesis count (1 or more, or all)"),
     }
 }
 
@@ -306,8 +303,8 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
         retrain: args.retrain,
         first: args.plot.clone(),
     };
-    let solvers = move || -> Result<Box<dyn agents::SolveService>, String> {
-        let solver = planner.local_solver(&layout).map_err(|e| format!("{e:#}"))?;
+    let solvers = move || -> Result<Box<dyn agents::SolveService>, experiment::SolverStartError> {
+        let solver = planner.local_solver(&layout)?;
         Ok(Box::new(solver))
     };
     let folder = Folder { dir: args.out.clone() };
@@ -327,12 +324,12 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
             .map_err(|e| runtime::bad_input(format!("{}: cannot read: {e}", path.display())))?;
         let protocol: Protocol = serde_json::from_str(&text)
             .map_err(|e| runtime::bad_input(format!("{}: not a protocol: {e}", path.display())))?;
-        experiment::finish(&Setup { protocol, ..setup }, &folder).map_err(runtime::bad_input)?
+        experiment::finish(&Setup { protocol, ..setup }, &folder).map_err(experiment_error)?
     } else {
         let progress = Bar::default();
         let summary = experiment::run(&setup, &folder, args.resume, &solvers, &progress);
         progress.close();
-        summary.map_err(runtime::bad_input)?
+        summary.map_err(experiment_error)?
     };
     plots(&folder, &summary, &args.plot)?;
     runtime::console::emit(&format!(
@@ -345,6 +342,16 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
         folder.records().display()
     ))?;
     Ok(())
+}
+
+/// An experiment's error in its exit class: bad input (exit 2) where the
+/// input is at fault, otherwise a failure (exit 1).
+fn experiment_error(e: experiment::ExperimentError) -> anyhow::Error {
+    if e.is_bad_input() {
+        runtime::bad_input(e)
+    } else {
+        anyhow::Error::new(e)
+    }
 }
 
 /// The belief curves of the chosen scenarios and a confusion matrix per model.
@@ -425,7 +432,7 @@ fn dry_run(setup: &Setup, solvers: &experiment::SolverFactory) -> anyhow::Result
     };
     let folder = Folder { dir: scratch.clone() };
     let outcome = experiment::run(&trial, &folder, false, solvers, &Quiet);
-    let records = outcome.and_then(|_| RecordFile::read(&folder.records()));
+    let records = outcome.and_then(|_| RecordFile::read(&folder.records()).map_err(Into::into));
     let _ = std::fs::remove_dir_all(&scratch);
     let records = records.map_err(|e| anyhow::anyhow!(e))?.records;
     // Each unit's wall time is on every record made from it.

@@ -29,13 +29,14 @@ pub(crate) struct RenderArgs {
     layout: Option<PathBuf>,
 }
 
-fn parse_fps(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        // GIF delays are hundredths of a second, and browsers play a delay
-        // under 2 as 10: 50 frames a second is the most a GIF plays at.
-        Ok(f) if f.is_finite() && (0.1..=50.0).contains(&f) => Ok(f),
-        _ => Err(format!("`{text}` is not a frame rate from 0.1 to 50")),
-    }
+fn parse_fps(text: &str) -> Result<f64, world::flag::FlagValueError> {
+    // GIF delays are hundredths of a second, and browsers play a delay
+    // under 2 as 10: 50 frames a second is the most a GIF plays at.
+    world::flag::number(
+        text,
+        |f: &f64| f.is_finite() && (0.1..=50.0).contains(f),
+        "a frame rate from 0.1 to 50",
+    )
 }
 
 pub(crate) fn run(args: RenderArgs) -> anyhow::Result<()> {

@@ -11,7 +11,7 @@ use crate::record_cmd::RecordFormatArg;
 #[cfg(feature = "view")]
 use crate::view_cmd::LiveViewArgs;
 use runtime::console::emit;
-use runtime::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile, RobotChoice};
+use runtime::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile, LaunchProblem, RobotChoice};
 use runtime::supervisor::{self, Ending};
 
 /// `lsmdp run` flags.
@@ -109,25 +109,40 @@ pub(crate) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     }
     file.zenoh_config = args.zenoh_config;
     // Flags, not a file: their mistakes are said as such.
-    file.check()
-        .map_err(|e| runtime::bad_input(e.replace("zenoh_config", "--zenoh-config")))?;
+    file.check().map_err(|e| match e {
+        LaunchProblem::ZenohWithoutHosts => {
+            runtime::bad_input("--zenoh-config is for runs with solvers or robots on other hosts (`host`)")
+        }
+        other => runtime::bad_input(other),
+    })?;
     args.output.run(&file)
 }
 
 /// `ROBOT=ENDPOINT`: a robot, 0 or 1, and its robot host's Zenoh endpoint.
-fn parse_robot_host(text: &str) -> Result<(u8, String), String> {
+fn parse_robot_host(text: &str) -> Result<(u8, String), RobotHostFlagError> {
     let (robot, endpoint) = text
         .split_once('=')
-        .ok_or_else(|| format!("`{text}`: write ROBOT=ENDPOINT, such as 1=tcp/10.0.0.3:7448"))?;
+        .ok_or_else(|| RobotHostFlagError::NoEquals(text.to_string()))?;
     let robot = match robot {
         "0" => 0,
         "1" => 1,
-        other => return Err(format!("`{other}` is not a robot: 0 (yellow) or 1 (red)")),
+        other => return Err(RobotHostFlagError::NoRobot(other.to_string())),
     };
-    Ok((
-        robot,
-        bus_schemas::endpoint::parse_endpoint(endpoint).map_err(|e| e.to_string())?,
-    ))
+    Ok((robot, bus_schemas::endpoint::parse_endpoint(endpoint)?))
+}
+
+/// A `--robot-host` value that is not `ROBOT=ENDPOINT`.
+#[derive(Debug, thiserror::Error)]
+enum RobotHostFlagError {
+    /// No `=` in it.
+    #[error("`{0}`: write ROBOT=ENDPOINT, such as 1=tcp/10.0.0.3:7448")]
+    NoEquals(String),
+    /// A robot other than 0 or 1.
+    #[error("`{0}` is not a robot: 0 (yellow) or 1 (red)")]
+    NoRobot(String),
+    /// An endpoint that is not one.
+    #[error(transparent)]
+    Endpoint(#[from] bus_schemas::endpoint::EndpointError),
 }
 
 pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {
@@ -139,11 +154,11 @@ pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {
 fn summarize(
     file: &LaunchFile,
     record: &std::path::Path,
-) -> Result<(world::EndWatch, world::Scenario, world::record::Solves), String> {
-    let episode = file.episode.resolve().map_err(|e| e.to_string())?;
+) -> anyhow::Result<(world::EndWatch, world::Scenario, world::record::Solves)> {
+    let episode = file.episode.resolve().map_err(|e| anyhow::anyhow!(e))?;
     let whole = world::record::WholeRecord::read(record)?;
     let end = world::EndWatch::replay(whole.header.end_rule, &episode.scenario, &episode.layout, &whole.ticks)
-        .ok_or_else(|| format!("{}: a state off the layout", record.display()))?;
+        .ok_or_else(|| anyhow::anyhow!("{}: a state off the layout", record.display()))?;
     let solves = whole
         .ticks
         .iter()

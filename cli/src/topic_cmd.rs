@@ -45,11 +45,12 @@ pub(crate) enum TopicCommand {
     },
 }
 
-fn parse_window(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(w) if w.is_finite() && (0.1..=3600.0).contains(&w) => Ok(w),
-        _ => Err(format!("`{text}` is not a window from 0.1 to 3600 seconds")),
-    }
+fn parse_window(text: &str) -> Result<f64, world::flag::FlagValueError> {
+    world::flag::number(
+        text,
+        |w: &f64| w.is_finite() && (0.1..=3600.0).contains(w),
+        "a window from 0.1 to 3600 seconds",
+    )
 }
 
 pub(crate) fn run(cmd: TopicCommand) -> anyhow::Result<()> {

@@ -155,19 +155,36 @@ fn checked_cell(layout: &Layout, name: &str, [x, y]: [i64; 2]) -> anyhow::Result
 }
 
 /// Parses `A0,A1`, each 0..4.
-fn parse_actions(text: &str) -> Result<[Action; 2], String> {
-    let parsed: Vec<Result<Action, String>> = text
+fn parse_actions(text: &str) -> Result<[Action; 2], ActionsFlagError> {
+    let parsed: Vec<Result<Action, ActionsFlagError>> = text
         .split(',')
         .map(|s| {
-            let n: i64 = s.trim().parse().map_err(|_| format!("`{s}` is not an action number"))?;
+            let n: i64 = s
+                .trim()
+                .parse()
+                .map_err(|_| ActionsFlagError::NoNumber(s.to_string()))?;
             u8::try_from(n)
                 .ok()
                 .and_then(Action::from_index)
-                .ok_or_else(|| format!("action {n} is outside 0..4 (0 stay, 1 up, 2 down, 3 left, 4 right)"))
+                .ok_or(ActionsFlagError::OutOfRange(n))
         })
         .collect();
     match parsed.as_slice() {
         [a0, a1] => Ok([a0.clone()?, a1.clone()?]),
-        _ => Err(format!("expected two actions A0,A1, got `{text}`")),
+        _ => Err(ActionsFlagError::NotTwo(text.to_string())),
     }
+}
+
+/// A `--actions` value that is not two action numbers.
+#[derive(Clone, Debug, thiserror::Error)]
+enum ActionsFlagError {
+    /// A part that is no number.
+    #[error("`{0}` is not an action number")]
+    NoNumber(String),
+    /// A number that is no action.
+    #[error("action {0} is outside 0..4 (0 stay, 1 up, 2 down, 3 left, 4 right)")]
+    OutOfRange(i64),
+    /// Not two parts.
+    #[error("expected two actions A0,A1, got `{0}`")]
+    NotTwo(String),
 }

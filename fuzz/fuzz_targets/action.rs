@@ -37,6 +37,6 @@ fuzz_target!(|data: &[u8]| {
             assert!(expected, "{m:?} taken for robot {robot} at tick {tick}");
             assert_eq!(a as u32, m.action);
         }
-        Err(why) => assert!(!expected && !why.is_empty(), "{m:?} refused: {why}"),
+        Err(why) => assert!(!expected && !why.to_string().is_empty(), "{m:?} refused: {why}"),
     }
 });

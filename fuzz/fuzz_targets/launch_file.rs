@@ -29,7 +29,9 @@ fuzz_target!(|data: &[u8]| {
         Ok(file) => file,
         Err(e) => return check_error(&e, &origin, text),
     };
-    assert_eq!(file.check(), Ok(()));
+    if let Err(problem) = file.check() {
+        panic!("a loaded launch file fails its check: {problem}");
+    }
     for robot in 0..2u8 {
         let played = file
             .processes

@@ -18,7 +18,7 @@ fuzz_target!(|data: &[u8]| {
     let record = match WholeRecord::parse(text, "record.jsonl") {
         Ok(Some(record)) => record,
         Ok(None) => return assert!(!text.contains('\n')),
-        Err(e) => return assert!(e.starts_with("record.jsonl:"), "{e}"),
+        Err(e) => return assert!(e.to_string().starts_with("record.jsonl:"), "{e}"),
     };
     assert!(record.bytes <= text.len() && text[..record.bytes].ends_with('\n'));
     assert!(!text[record.bytes..].contains('\n'), "a whole line left out");

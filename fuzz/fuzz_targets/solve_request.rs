@@ -1,5 +1,5 @@
 //! The solver's side of `lsmdp/solver/solve`: `solver::request::decode` of a
-//! batch of raw request messages, then `solver::cpu::check_request` of each
+//! batch of raw request messages, then `solver::request::check_request` of each
 //! decoded request against the tiny layout's model (what every backend runs
 //! before solving). A decoded request is what its message says, and the
 //! robot's encoder (`agents::bus_solver::encode`) writes it back to a message
@@ -16,8 +16,7 @@ use libfuzzer_sys::fuzz_target;
 use lsmdp_fuzz::solve_request_msg;
 use solver::backend::MAX_SWEEPS;
 use solver::bellman::Model;
-use solver::cpu::check_request;
-use solver::request::decode;
+use solver::request::{check_request, decode};
 use solver::{Opponent, SolveError, SolveRequest, TableId};
 use world::Layout;
 

@@ -44,7 +44,7 @@ fuzz_target!(|data: &[u8]| {
             let again = WorldState::at(msg.tick, msg.horizon, layout.state_flat(&state), None);
             assert_eq!(state_of(layout, &again), Ok(state));
         }
-        Err(e) => assert!(e.starts_with("the world sent an invalid state")),
+        Err(e) => assert!(e.to_string().starts_with("the world sent an invalid state")),
     }
     let actions = last_actions(&msg);
     for (a, &n) in actions.iter().zip(&msg.last_actions) {

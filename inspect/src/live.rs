@@ -147,14 +147,38 @@ pub enum Followed {
     Stopped,
 }
 
+/// Why following a live run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FollowError {
+    /// The bus refused to join or to subscribe.
+    #[error(transparent)]
+    Bus(#[from] bus_schemas::BusError),
+    /// A message could not be taken from a subscriber.
+    #[error("bus prefix {prefix}: cannot receive: {error}")]
+    Receive {
+        /// The run's bus prefix.
+        prefix: String,
+        /// What the subscriber said.
+        error: iceoryx2::port::ReceiveError,
+    },
+    /// A state that does not fit the episode's layout.
+    #[error("bus prefix {prefix}: {misfit}")]
+    Misfit {
+        /// The run's bus prefix.
+        prefix: String,
+        /// Which state, and why it does not fit.
+        misfit: String,
+    },
+}
+
 /// Follows the run on bus `prefix` into `assembler` until its episode is
 /// over, its world has gone for good, or this process is asked to stop.
-pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<Followed, String> {
-    let bus = Bus::join(prefix, &format!("viewer-{}", std::process::id())).map_err(|e| e.to_string())?;
-    let states = bus.world_state_subscriber().map_err(|e| e.to_string())?;
+pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<Followed, FollowError> {
+    let bus = Bus::join(prefix, &format!("viewer-{}", std::process::id()))?;
+    let states = bus.world_state_subscriber()?;
     let telemetry = [0, 1].map(|r| bus.telemetry_subscriber(r));
     let [t0, t1] = telemetry;
-    let telemetry = [t0.map_err(|e| e.to_string())?, t1.map_err(|e| e.to_string())?];
+    let telemetry = [t0?, t1?];
     let mut last_heard = Instant::now();
     let mut done_at = None;
     loop {
@@ -162,7 +186,10 @@ pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<Followed, String
             assembler.feed.end(Some("the viewer was stopped".into()));
             return Ok(Followed::Stopped);
         }
-        let fail = |e: iceoryx2::port::ReceiveError| format!("bus prefix {prefix}: cannot receive: {e}");
+        let fail = |error| FollowError::Receive {
+            prefix: prefix.to_string(),
+            error,
+        };
         while let Some(s) = states.receive().map_err(fail)? {
             assembler.state(&s);
             last_heard = Instant::now();
@@ -174,7 +201,10 @@ pub fn follow(prefix: &str, mut assembler: Assembler) -> Result<Followed, String
         }
         if let Some(misfit) = assembler.misfit.take() {
             assembler.feed.end(Some(misfit.clone()));
-            return Err(format!("bus prefix {prefix}: {misfit}"));
+            return Err(FollowError::Misfit {
+                prefix: prefix.to_string(),
+                misfit,
+            });
         }
         if assembler.done.is_some() && done_at.is_none() {
             done_at = Some(Instant::now());

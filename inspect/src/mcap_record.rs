@@ -27,6 +27,93 @@ pub const TOPICS: [&str; 5] = [
     "/solver/stats",
 ];
 
+/// Why a record could not be written as MCAP, or an MCAP file is not one
+/// [`from_record`] wrote: the file, and where in it.
+#[derive(Debug, thiserror::Error)]
+pub enum McapRecordError {
+    /// The MCAP writer failed.
+    #[error("cannot write MCAP: {0}")]
+    Write(mcap::McapError),
+    /// The file is not MCAP that reads.
+    #[error("{name}: not an lsmdp MCAP record: {error}")]
+    Unreadable {
+        /// The file's name in errors.
+        name: String,
+        /// What the MCAP reader said.
+        error: mcap::McapError,
+    },
+    /// No header line rides along.
+    #[error("{name}: not an lsmdp MCAP record: no {} metadata", HEADER_METADATA)]
+    NoHeader {
+        /// The file's name in errors.
+        name: String,
+    },
+    /// A message that is not JSON.
+    #[error("{name}: not an lsmdp MCAP record: a {topic} message at sequence {sequence}: {error}")]
+    NotJson {
+        /// The file's name in errors.
+        name: String,
+        /// The message's topic.
+        topic: String,
+        /// The message's sequence number.
+        sequence: u32,
+        /// What parsing it said.
+        error: serde_json::Error,
+    },
+    /// A message whose tick is not its sequence number.
+    #[error("{name}: not an lsmdp MCAP record: a {topic} message at sequence {sequence} is of another tick")]
+    OtherTick {
+        /// The file's name in errors.
+        name: String,
+        /// The message's topic.
+        topic: String,
+        /// The message's sequence number.
+        sequence: u32,
+    },
+    /// A tick with no messages at all.
+    #[error("{name}: not an lsmdp MCAP record: tick {tick} is missing")]
+    MissingTick {
+        /// The file's name in errors.
+        name: String,
+        /// The tick.
+        tick: usize,
+    },
+    /// A tick without a message on one of the topics.
+    #[error("{name}: not an lsmdp MCAP record: tick {tick}: no {topic} message")]
+    NoMessage {
+        /// The file's name in errors.
+        name: String,
+        /// The tick.
+        tick: u32,
+        /// The topic with no message.
+        topic: &'static str,
+    },
+    /// A message without a field a record line needs.
+    #[error("{name}: not an lsmdp MCAP record: tick {tick}: {topic} has no {field}")]
+    NoField {
+        /// The file's name in errors.
+        name: String,
+        /// The tick.
+        tick: u32,
+        /// The message's topic.
+        topic: &'static str,
+        /// The field it lacks.
+        field: &'static str,
+    },
+    /// A field that is not what a record line holds there.
+    #[error("{name}: not an lsmdp MCAP record: tick {tick}: {topic}: {error}")]
+    BadField {
+        /// The file's name in errors.
+        name: String,
+        /// The tick.
+        tick: u32,
+        /// The message's topic.
+        topic: &'static str,
+        /// What parsing the field said.
+        error: serde_json::Error,
+    },
+}
+
 /// Nanoseconds of log time per tick.
 const TICK_NS: u64 = 1_000_000_000;
 
@@ -73,8 +160,8 @@ fn message(topic: &str, tick: &Tick) -> Value {
 }
 
 /// The MCAP file of a record: its header line and its ticks.
-pub fn from_record(header_line: &str, ticks: &[Tick]) -> Result<Vec<u8>, String> {
-    let fail = |e: mcap::McapError| format!("cannot write MCAP: {e}");
+pub fn from_record(header_line: &str, ticks: &[Tick]) -> Result<Vec<u8>, McapRecordError> {
+    let fail = McapRecordError::Write;
     let mut out = Cursor::new(Vec::new());
     {
         let mut writer = mcap::Writer::new(&mut out).map_err(fail)?;
@@ -116,37 +203,50 @@ pub fn from_record(header_line: &str, ticks: &[Tick]) -> Result<Vec<u8>, String>
 
 /// The JSON Lines record an MCAP file of [`from_record`] holds; `name`
 /// names the file in errors.
-pub fn to_jsonl(bytes: &[u8], name: &str) -> Result<String, String> {
-    let bad = |what: String| format!("{name}: not an lsmdp MCAP record: {what}");
+pub fn to_jsonl(bytes: &[u8], name: &str) -> Result<String, McapRecordError> {
+    let unreadable = |error| McapRecordError::Unreadable {
+        name: name.to_string(),
+        error,
+    };
     let mut header = None;
-    for record in mcap::read::LinearReader::new(bytes).map_err(|e| bad(e.to_string()))? {
-        if let mcap::records::Record::Metadata(m) = record.map_err(|e| bad(e.to_string()))?
+    for record in mcap::read::LinearReader::new(bytes).map_err(unreadable)? {
+        if let mcap::records::Record::Metadata(m) = record.map_err(unreadable)?
             && m.name == HEADER_METADATA
         {
             header = m.metadata.get("line").cloned();
         }
     }
-    let header = header.ok_or_else(|| bad(format!("no {HEADER_METADATA} metadata")))?;
+    let header = header.ok_or_else(|| McapRecordError::NoHeader { name: name.to_string() })?;
     let mut parts: BTreeMap<u32, BTreeMap<String, Value>> = BTreeMap::new();
-    for message in mcap::MessageStream::new(bytes).map_err(|e| bad(e.to_string()))? {
-        let message = message.map_err(|e| bad(e.to_string()))?;
+    for message in mcap::MessageStream::new(bytes).map_err(unreadable)? {
+        let message = message.map_err(unreadable)?;
         let topic = message.channel.topic.clone();
-        let value: Value = serde_json::from_slice(&message.data)
-            .map_err(|e| bad(format!("a {topic} message at sequence {}: {e}", message.sequence)))?;
-        if value.get("tick").and_then(Value::as_u64) != Some(u64::from(message.sequence)) {
-            return Err(bad(format!(
-                "a {topic} message at sequence {} is of another tick",
-                message.sequence
-            )));
+        let sequence = message.sequence;
+        let value: Value = match serde_json::from_slice(&message.data) {
+            Ok(value) => value,
+            Err(error) => {
+                let name = name.to_string();
+                return Err(McapRecordError::NotJson {
+                    name,
+                    topic,
+                    sequence,
+                    error,
+                });
+            }
+        };
+        if value.get("tick").and_then(Value::as_u64) != Some(u64::from(sequence)) {
+            let name = name.to_string();
+            return Err(McapRecordError::OtherTick { name, topic, sequence });
         }
-        parts.entry(message.sequence).or_default().insert(topic, value);
+        parts.entry(sequence).or_default().insert(topic, value);
     }
     let mut text = header + "\n";
     for (k, (&t, topics)) in parts.iter().enumerate() {
         if t as usize != k {
-            return Err(bad(format!("tick {k} is missing")));
+            let name = name.to_string();
+            return Err(McapRecordError::MissingTick { name, tick: k });
         }
-        let tick = assemble(t, topics).map_err(|e| bad(format!("tick {t}: {e}")))?;
+        let tick = assemble(name, t, topics)?;
         let line = serde_json::to_string(&tick).expect("a tick serialises");
         text.push_str(&line);
         text.push('\n');
@@ -154,36 +254,70 @@ pub fn to_jsonl(bytes: &[u8], name: &str) -> Result<String, String> {
     Ok(text)
 }
 
-/// A record line from one tick's messages.
-fn assemble(tick: u32, topics: &BTreeMap<String, Value>) -> Result<Tick, String> {
-    let get = |topic: &str, field: &str| -> Result<Value, String> {
-        topics
-            .get(topic)
-            .ok_or_else(|| format!("no {topic} message"))?
-            .get(field)
-            .cloned()
-            .ok_or_else(|| format!("{topic} has no {field}"))
-    };
-    fn field<T: serde::de::DeserializeOwned>(v: Value, what: &str) -> Result<T, String> {
-        serde_json::from_value(v).map_err(|e| format!("{what}: {e}"))
-    }
+/// A record line from one tick's messages; `name` names the file in errors.
+fn assemble(name: &str, tick: u32, topics: &BTreeMap<String, Value>) -> Result<Tick, McapRecordError> {
+    let at = Messages { name, tick, topics };
     let beliefs: [Option<Belief>; 2] = [
-        field(get("/yellow/belief", "belief")?, "/yellow/belief")?,
-        field(get("/red/belief", "belief")?, "/red/belief")?,
+        at.field("/yellow/belief", "belief")?,
+        at.field("/red/belief", "belief")?,
     ];
-    let solves: [Solves; 2] = field(get("/solver/stats", "solves")?, "/solver/stats")?;
+    let solves: [Solves; 2] = at.field("/solver/stats", "solves")?;
     Ok(Tick {
         tick,
-        state: field(get("/world/state", "state")?, "/world/state")?,
-        actions: field(get("/world/action", "actions")?, "/world/action")?,
-        defaulted: field(get("/world/action", "defaulted")?, "/world/action")?,
-        next_state: field(get("/world/action", "next_state")?, "/world/action")?,
-        clash: field(get("/world/action", "clash")?, "/world/action")?,
+        state: at.field("/world/state", "state")?,
+        actions: at.field("/world/action", "actions")?,
+        defaulted: at.field("/world/action", "defaulted")?,
+        next_state: at.field("/world/action", "next_state")?,
+        clash: at.field("/world/action", "clash")?,
         beliefs,
         solves,
-        end: match get("/world/action", "end") {
-            Ok(end) => field(end, "/world/action")?,
+        end: match at.get("/world/action", "end") {
+            Ok(end) => at.parse(end, "/world/action")?,
             Err(_) => None,
         },
     })
+}
+
+/// One tick's messages of an MCAP file, read field by field.
+struct Messages<'a> {
+    /// The file's name in errors.
+    name: &'a str,
+    tick: u32,
+    /// Each topic's message of the tick.
+    topics: &'a BTreeMap<String, Value>,
+}
+
+impl Messages<'_> {
+    /// Field `field` of the tick's `topic` message.
+    fn get(&self, topic: &'static str, field: &'static str) -> Result<Value, McapRecordError> {
+        let (name, tick) = (self.name.to_string(), self.tick);
+        let Some(message) = self.topics.get(topic) else {
+            return Err(McapRecordError::NoMessage { name, tick, topic });
+        };
+        message.get(field).cloned().ok_or(McapRecordError::NoField {
+            name,
+            tick,
+            topic,
+            field,
+        })
+    }
+
+    /// `value`, a field of the tick's `topic` message, as a `T`.
+    fn parse<T: serde::de::DeserializeOwned>(&self, value: Value, topic: &'static str) -> Result<T, McapRecordError> {
+        serde_json::from_value(value).map_err(|error| McapRecordError::BadField {
+            name: self.name.to_string(),
+            tick: self.tick,
+            topic,
+            error,
+        })
+    }
+
+    /// Field `field` of the tick's `topic` message, as a `T`.
+    fn field<T: serde::de::DeserializeOwned>(
+        &self,
+        topic: &'static str,
+        field: &'static str,
+    ) -> Result<T, McapRecordError> {
+        self.parse(self.get(topic, field)?, topic)
+    }
 }

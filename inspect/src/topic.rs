@@ -21,6 +21,23 @@ enum Tap {
     Stats(Sub<SolverStatsMsg>),
 }
 
+/// Why a topic of a live run could not be subscribed to or read.
+#[derive(Debug, thiserror::Error)]
+pub enum TopicError {
+    /// No process of the run lives on the prefix.
+    #[error("no live run on bus prefix {prefix} (`lsmdp runs` lists them)")]
+    NoLiveRun {
+        /// The bus prefix asked for.
+        prefix: String,
+    },
+    /// The bus refused to join or to subscribe.
+    #[error(transparent)]
+    Bus(#[from] bus_schemas::BusError),
+    /// A message could not be taken from the subscriber.
+    #[error("cannot receive: {0}")]
+    Receive(iceoryx2::port::ReceiveError),
+}
+
 /// One message: as JSON, and as its Rust value printed.
 pub struct Message {
     /// The fields, by name.
@@ -30,25 +47,24 @@ pub struct Message {
 }
 
 impl Tap {
-    fn open(bus: &Bus, topic: Topic) -> Result<Tap, String> {
-        let e = |e: bus_schemas::BusError| e.to_string();
+    fn open(bus: &Bus, topic: Topic) -> Result<Tap, TopicError> {
         Ok(match topic {
-            Topic::WorldState => Tap::State(bus.world_state_subscriber().map_err(e)?),
-            Topic::Action(r) => Tap::Action(bus.action_subscriber(r).map_err(e)?),
-            Topic::Telemetry(r) => Tap::Telemetry(bus.telemetry_subscriber(r).map_err(e)?),
-            Topic::Hello => Tap::Hello(bus.hello_subscriber().map_err(e)?),
-            Topic::Command => Tap::Command(bus.command_subscriber().map_err(e)?),
-            Topic::SolverStats => Tap::Stats(bus.stats_subscriber().map_err(e)?),
+            Topic::WorldState => Tap::State(bus.world_state_subscriber()?),
+            Topic::Action(r) => Tap::Action(bus.action_subscriber(r)?),
+            Topic::Telemetry(r) => Tap::Telemetry(bus.telemetry_subscriber(r)?),
+            Topic::Hello => Tap::Hello(bus.hello_subscriber()?),
+            Topic::Command => Tap::Command(bus.command_subscriber()?),
+            Topic::SolverStats => Tap::Stats(bus.stats_subscriber()?),
         })
     }
 
     /// The next message waiting, if any.
-    fn next(&self) -> Result<Option<Message>, String> {
+    fn next(&self) -> Result<Option<Message>, TopicError> {
         fn take<T: std::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend>(
             sub: &Sub<T>,
             json: fn(&T) -> Value,
-        ) -> Result<Option<Message>, String> {
-            let sample = sub.receive().map_err(|e| format!("cannot receive: {e}"))?;
+        ) -> Result<Option<Message>, TopicError> {
+            let sample = sub.receive().map_err(TopicError::Receive)?;
             Ok(sample.map(|s| Message {
                 json: json(&s),
                 debug: format!("{:?}", *s),
@@ -101,11 +117,13 @@ pub struct Subscription {
 impl Subscription {
     /// Joins the run on `prefix` (refused when no process of it lives) and
     /// subscribes to `topic`.
-    pub fn open(prefix: &str, topic: Topic, role: &str) -> Result<Subscription, String> {
+    pub fn open(prefix: &str, topic: Topic, role: &str) -> Result<Subscription, TopicError> {
         if !run_is_live(prefix) {
-            return Err(format!("no live run on bus prefix {prefix} (`lsmdp runs` lists them)"));
+            return Err(TopicError::NoLiveRun {
+                prefix: prefix.to_string(),
+            });
         }
-        let bus = Bus::join(prefix, &format!("{role}-{}", std::process::id())).map_err(|e| e.to_string())?;
+        let bus = Bus::join(prefix, &format!("{role}-{}", std::process::id()))?;
         let tap = Tap::open(&bus, topic)?;
         Ok(Subscription {
             bus,
@@ -117,7 +135,7 @@ impl Subscription {
 
     /// The messages that came in the next moment; `None` once the run has
     /// ended (none of its own processes lives) or this process is asked to stop.
-    pub fn poll(&mut self) -> Result<Option<Vec<Message>>, String> {
+    pub fn poll(&mut self) -> Result<Option<Vec<Message>>, TopicError> {
         if !self.bus.wait(FALLBACK_POLL) {
             return Ok(None);
         }

@@ -110,14 +110,16 @@ fn an_unknown_layout_or_a_state_off_the_layout_is_refused_with_the_file() {
     let off = serde_json::to_string(&recording.header).unwrap() + "\n" + &serde_json::to_string(&tick).unwrap() + "\n";
     let off_path = dir.join("off.jsonl");
     std::fs::write(&off_path, off).unwrap();
-    let err = Recording::open(&off_path, Some(std::path::Path::new("tiny"))).unwrap_err();
+    let err = Recording::open(&off_path, Some(std::path::Path::new("tiny")))
+        .unwrap_err()
+        .to_string();
     assert!(err.starts_with(&format!("{}:2: ", off_path.display())), "{err}");
     let mut header = recording.header.clone();
     header.layout = "no/such/layout.toml".into();
     let lost = serde_json::to_string(&header).unwrap() + "\n";
     let lost_path = dir.join("lost.jsonl");
     std::fs::write(&lost_path, lost).unwrap();
-    let err = Recording::open(&lost_path, None).unwrap_err();
+    let err = Recording::open(&lost_path, None).unwrap_err().to_string();
     assert!(err.contains("lost.jsonl") && err.contains("--layout"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -10,7 +10,7 @@ mod net;
 mod safetensors;
 
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 use world::entity::Landmark;
@@ -18,6 +18,7 @@ use world::{Action, Cell, Goal, Layout, State};
 
 use crate::protocol::LstmSettings;
 use net::{CLASSES, Parts};
+pub use safetensors::{FormatProblem, SafetensorsError};
 use world::rng::Rng;
 
 /// Features per tick: per robot (target first) its position, its distances
@@ -132,6 +133,88 @@ pub struct Example {
     pub label: u32,
 }
 
+/// Why the LSTM could not be made, read, saved or trained.
+#[derive(Debug, thiserror::Error)]
+pub enum LstmError {
+    /// A hidden width of 0, which has no weights.
+    #[error("LSTM: a hidden width of 0")]
+    NoHidden,
+    /// A weights file that is not a safetensors file.
+    #[error(transparent)]
+    File(#[from] SafetensorsError),
+    /// A safetensors file without a tensor the classifier needs.
+    #[error("{}: not LSTM weights of hidden width {hidden}: no tensor {name}", .path.display())]
+    MissingTensor {
+        /// The file.
+        path: PathBuf,
+        /// The hidden width asked for.
+        hidden: usize,
+        /// The tensor.
+        name: &'static str,
+    },
+    /// A tensor of another shape than the hidden width's.
+    #[error(
+        "{}: not LSTM weights of hidden width {hidden}: {name} has shape {found:?}, not {expected:?}",
+        .path.display()
+    )]
+    TensorShape {
+        /// The file.
+        path: PathBuf,
+        /// The hidden width asked for.
+        hidden: usize,
+        /// The tensor.
+        name: &'static str,
+        /// Its shape in the file.
+        found: Vec<usize>,
+        /// The shape it should have.
+        expected: Vec<usize>,
+    },
+    /// A tensor the classifier does not have.
+    #[error("{}: not LSTM weights of hidden width {hidden}: an unknown tensor {name}", .path.display())]
+    UnknownTensor {
+        /// The file.
+        path: PathBuf,
+        /// The hidden width asked for.
+        hidden: usize,
+        /// The tensor.
+        name: String,
+    },
+    /// The weights cannot be written.
+    #[error("{}: cannot write the LSTM weights: {error}", .path.display())]
+    Save {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A training example whose label is none of the types.
+    #[error("LSTM: label {label} is not one of the {CLASSES} types")]
+    Label {
+        /// The label.
+        label: u32,
+    },
+    /// Nothing to train on once the held-out fold is set aside.
+    #[error("LSTM: no training examples (every scored slot fell in the held-out fold)")]
+    NoTraining,
+}
+
+impl LstmError {
+    /// Whether the error comes of the input (a protocol's settings, a
+    /// weights file that is not this protocol's) rather than of a failure
+    /// (a write, or examples the experiment made wrong).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            LstmError::NoHidden
+            | LstmError::File(_)
+            | LstmError::MissingTensor { .. }
+            | LstmError::TensorShape { .. }
+            | LstmError::UnknownTensor { .. }
+            | LstmError::NoTraining => true,
+            LstmError::Save { .. } | LstmError::Label { .. } => false,
+        }
+    }
+}
+
 /// The classifier: LSTM 23 → hidden, linear hidden → 5, its parameters
 /// flat in the order of [`Classifier::parameters_mut`].
 pub struct Classifier {
@@ -141,9 +224,9 @@ pub struct Classifier {
 
 impl Classifier {
     /// Fresh weights, uniform in ±1/√hidden (PyTorch's rule), from `seed`.
-    pub fn new(hidden: usize, seed: u64) -> Result<Classifier, String> {
+    pub fn new(hidden: usize, seed: u64) -> Result<Classifier, LstmError> {
         if hidden == 0 {
-            return Err("LSTM: a hidden width of 0".into());
+            return Err(LstmError::NoHidden);
         }
         let mut rng = Rng::new(seed);
         let bound = 1.0 / (hidden as f64).sqrt();
@@ -156,29 +239,42 @@ impl Classifier {
     }
 
     /// Weights saved by [`Classifier::save`] for hidden width `hidden`.
-    pub fn load(path: &Path, hidden: usize) -> Result<Classifier, String> {
-        let mismatch = |e: String| format!("{}: not LSTM weights of hidden width {hidden}: {e}", path.display());
+    pub fn load(path: &Path, hidden: usize) -> Result<Classifier, LstmError> {
         let mut found = safetensors::read(path)?;
         let mut params = Vec::new();
         for (name, shape) in net::tensors(hidden) {
             let at = found
                 .iter()
                 .position(|t| t.name == name)
-                .ok_or_else(|| mismatch(format!("no tensor {name}")))?;
+                .ok_or_else(|| LstmError::MissingTensor {
+                    path: path.to_path_buf(),
+                    hidden,
+                    name,
+                })?;
             let tensor = found.swap_remove(at);
             if tensor.shape != shape {
-                return Err(mismatch(format!("{name} has shape {:?}, not {shape:?}", tensor.shape)));
+                return Err(LstmError::TensorShape {
+                    path: path.to_path_buf(),
+                    hidden,
+                    name,
+                    found: tensor.shape,
+                    expected: shape,
+                });
             }
             params.extend(tensor.data);
         }
         if let Some(extra) = found.first() {
-            return Err(mismatch(format!("an unknown tensor {}", extra.name)));
+            return Err(LstmError::UnknownTensor {
+                path: path.to_path_buf(),
+                hidden,
+                name: extra.name.clone(),
+            });
         }
         Ok(Classifier { hidden, params })
     }
 
     /// Writes the weights as safetensors.
-    pub fn save(&self, path: &Path) -> Result<(), String> {
+    pub fn save(&self, path: &Path) -> Result<(), LstmError> {
         let mut rest = self.params.as_slice();
         let tensors = net::tensors(self.hidden);
         let parts: Vec<(&str, &[usize], &[f32])> = tensors
@@ -189,7 +285,10 @@ impl Classifier {
                 (*name, shape.as_slice(), data)
             })
             .collect();
-        safetensors::write(path, &parts).map_err(|e| format!("{}: cannot write the LSTM weights: {e}", path.display()))
+        safetensors::write(path, &parts).map_err(|error| LstmError::Save {
+            path: path.to_path_buf(),
+            error,
+        })
     }
 
     /// The parameters, flat: the tensors of the weights file (`lstm.weight_ih_l0`
@@ -208,7 +307,7 @@ impl Classifier {
     }
 
     /// The softmax after each prefix `s_0..s_t` of one sequence, t = 0..len−1.
-    pub fn predict(&self, steps: &[[f32; FEATURES]]) -> Result<Vec<[f64; 5]>, String> {
+    pub fn predict(&self, steps: &[[f32; FEATURES]]) -> Result<Vec<[f64; 5]>, LstmError> {
         let weights = self.weights();
         let w = Parts::of(&weights, self.hidden);
         let trace = net::forward(&w, self.hidden, steps);
@@ -218,7 +317,7 @@ impl Classifier {
     }
 
     /// Top-1 accuracy on `examples` (by the logits at each one's last step).
-    pub fn accuracy(&self, examples: &[Example]) -> Result<f64, String> {
+    pub fn accuracy(&self, examples: &[Example]) -> Result<f64, LstmError> {
         if examples.is_empty() {
             return Ok(f64::NAN);
         }
@@ -307,9 +406,9 @@ pub fn train(
     settings: &LstmSettings,
     every: usize,
     report: &mut dyn FnMut(&EpochReport),
-) -> Result<Classifier, String> {
+) -> Result<Classifier, LstmError> {
     if let Some(e) = examples.iter().find(|e| e.label as usize >= CLASSES) {
-        return Err(format!("LSTM: label {} is not one of the {CLASSES} types", e.label));
+        return Err(LstmError::Label { label: e.label });
     }
     let folds = settings.folds.max(1);
     let (held, trained): (Vec<Example>, Vec<Example>) = examples
@@ -317,7 +416,7 @@ pub fn train(
         .cloned()
         .partition(|e| folds > 1 && (e.scenario - 1) % folds == 0);
     if trained.is_empty() {
-        return Err("LSTM: no training examples (every scored slot fell in the held-out fold)".into());
+        return Err(LstmError::NoTraining);
     }
     let mut model = Classifier::new(settings.hidden, settings.seed)?;
     let mut adam = adam::Adam::new(model.params.len(), settings.lr);

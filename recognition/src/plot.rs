@@ -5,7 +5,7 @@
 //! `image`, text in the 3×5 pixel font of `inspect::font`, scaled).
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use image::{Rgb, RgbImage};
 
@@ -22,6 +22,27 @@ pub const COLOURS: [[u8; 3]; 5] = [
     [214, 39, 40],
     [255, 127, 14],
 ];
+
+/// Why a plot could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The SVG cannot be written.
+    #[error("{}: cannot write: {error}", .path.display())]
+    Svg {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// The PNG cannot be encoded or written.
+    #[error("{}: cannot write: {error}", .path.display())]
+    Png {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: image::ImageError,
+    },
+}
 
 /// One shape.
 enum Shape {
@@ -201,19 +222,21 @@ impl Drawing {
     }
 
     /// Writes `<stem>.svg` and `<stem>.png`.
-    fn save(&self, stem: &Path) -> Result<(), String> {
+    fn save(&self, stem: &Path) -> Result<(), PlotError> {
         let svg = stem.with_extension("svg");
-        std::fs::write(&svg, self.svg()).map_err(|e| format!("{}: cannot write: {e}", svg.display()))?;
+        if let Err(error) = std::fs::write(&svg, self.svg()) {
+            return Err(PlotError::Svg { path: svg, error });
+        }
         let png = stem.with_extension("png");
         self.png()
             .save(&png)
-            .map_err(|e| format!("{}: cannot write: {e}", png.display()))
+            .map_err(|error| PlotError::Png { path: png, error })
     }
 }
 
 /// Fig. 4: one panel per grounding goal of `record` (an LSMDP record), the
 /// five types' posteriors over the episode, into `<stem>.svg`/`.png`.
-pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), String> {
+pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), PlotError> {
     // Panels in canonical goal order (T, F, S), or the one ungrounded row.
     let panels: Vec<(&String, &Vec<[f64; 5]>)> = crate::protocol::GOALS
         .iter()
@@ -225,16 +248,7 @@ pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), String> {
     let width = (margin + panels.len() as f64 * (pw + margin)) as u32;
     let height = (ph + 2.0 * margin + 40.0) as u32;
     let mut d = Drawing::new(width, height);
-    // The paper's curves of this figure, if it is one of Fig. 4's.
-    let paper: Vec<&PaperCurve> = PAPER_FIG4
-        .iter()
-        .filter(|c| {
-            record.scenario == 77
-                && record.target == crate::protocol::Robot::Red
-                && record.model == Model::Lsmdp
-                && c.video_level == record.video_level
-        })
-        .collect();
+    let paper = paper_curves(record);
     let paper_end = paper
         .iter()
         .map(|c| c.values.len() as u32 * PAPER_FIG4_EVERY)
@@ -255,55 +269,125 @@ pub fn belief_curves(record: &Record, stem: &Path) -> Result<(), String> {
         "middle",
     );
     for (p, (goal, rows)) in panels.iter().enumerate() {
-        let x0 = margin + p as f64 * (pw + margin);
-        let y0 = margin;
-        let at = |t: f64, q: f64| (x0 + t / steps * pw, y0 + (1.0 - q) * ph);
+        let panel = Panel {
+            x0: margin + p as f64 * (pw + margin),
+            y0: margin,
+            width: pw,
+            height: ph,
+            steps,
+        };
+        panel.axes(&mut d);
+        panel.labels(&mut d, goal, &truth_on(record, goal));
+        panel.curves(&mut d, rows);
+        panel.paper(&mut d, &paper, goal);
+    }
+    legend(&mut d, margin, f64::from(height) - 14.0, !paper.is_empty());
+    d.save(stem)
+}
+
+/// The paper's curves of this record's figure, if it is one of Fig. 4's
+/// (scenario 77, Red's interactions, the LSMDP, at its video level).
+fn paper_curves(record: &Record) -> Vec<&'static PaperCurve> {
+    PAPER_FIG4
+        .iter()
+        .filter(|c| {
+            record.scenario == 77
+                && record.target == crate::protocol::Robot::Red
+                && record.model == Model::Lsmdp
+                && c.video_level == record.video_level
+        })
+        .collect()
+}
+
+/// The record's true types on `goal`, joined, or `none`.
+fn truth_on(record: &Record, goal: &str) -> String {
+    let truth: Vec<&str> = record
+        .truth
+        .slots
+        .iter()
+        .filter(|s| s.on.name() == goal)
+        .map(|s| s.kind.name())
+        .collect();
+    if truth.is_empty() {
+        "none".to_string()
+    } else {
+        truth.join(", ")
+    }
+}
+
+/// One panel of Fig. 4: where it stands, its size, and the ticks its
+/// x axis spans.
+struct Panel {
+    x0: f64,
+    y0: f64,
+    width: f64,
+    height: f64,
+    steps: f64,
+}
+
+impl Panel {
+    /// The point of posterior `q` at tick `t`.
+    fn at(&self, t: f64, q: f64) -> (f64, f64) {
+        (self.x0 + t / self.steps * self.width, self.y0 + (1.0 - q) * self.height)
+    }
+
+    /// The grid at quarters of the posterior, with its labels, and the axes.
+    fn axes(&self, d: &mut Drawing) {
         for k in 0..=4 {
             let q = f64::from(k) / 4.0;
-            d.line(at(0.0, q), at(steps, q), [225, 225, 225], 1.0);
-            d.text((x0 - 4.0, at(0.0, q).1 + 4.0), format!("{q:.2}"), 10.0, "end");
+            d.line(self.at(0.0, q), self.at(self.steps, q), [225, 225, 225], 1.0);
+            d.text((self.x0 - 4.0, self.at(0.0, q).1 + 4.0), format!("{q:.2}"), 10.0, "end");
         }
-        d.line(at(0.0, 0.0), at(steps, 0.0), [0, 0, 0], 1.0);
-        d.line(at(0.0, 0.0), at(0.0, 1.0), [0, 0, 0], 1.0);
-        let truth: Vec<&str> = record
-            .truth
-            .slots
-            .iter()
-            .filter(|s| s.on.name() == goal.as_str())
-            .map(|s| s.kind.name())
-            .collect();
-        let truth = if truth.is_empty() {
-            "none".to_string()
-        } else {
-            truth.join(", ")
-        };
+        d.line(self.at(0.0, 0.0), self.at(self.steps, 0.0), [0, 0, 0], 1.0);
+        d.line(self.at(0.0, 0.0), self.at(0.0, 1.0), [0, 0, 0], 1.0);
+    }
+
+    /// The heading (the goal and its truth) and the tick axis's labels.
+    fn labels(&self, d: &mut Drawing, goal: &str, truth: &str) {
+        let middle = self.x0 + self.width / 2.0;
         d.text(
-            (x0 + pw / 2.0, y0 - 6.0),
+            (middle, self.y0 - 6.0),
             format!("{goal} (truth: {truth})"),
             12.0,
             "middle",
         );
-        d.text((x0 + pw / 2.0, y0 + ph + 28.0), "tick", 11.0, "middle");
-        for t in [0.0, steps / 2.0, steps] {
-            d.text((at(t, 0.0).0, y0 + ph + 14.0), format!("{t:.0}"), 10.0, "middle");
+        d.text((middle, self.y0 + self.height + 28.0), "tick", 11.0, "middle");
+        for t in [0.0, self.steps / 2.0, self.steps] {
+            d.text(
+                (self.at(t, 0.0).0, self.y0 + self.height + 14.0),
+                format!("{t:.0}"),
+                10.0,
+                "middle",
+            );
         }
+    }
+
+    /// Each type's posterior over the ticks, in its colour.
+    fn curves(&self, d: &mut Drawing, rows: &[[f64; 5]]) {
         for (k, colour) in COLOURS.iter().enumerate() {
             for (t, pair) in rows.windows(2).enumerate() {
-                d.line(at(t as f64, pair[0][k]), at(t as f64 + 1.0, pair[1][k]), *colour, 2.0);
+                d.line(
+                    self.at(t as f64, pair[0][k]),
+                    self.at(t as f64 + 1.0, pair[1][k]),
+                    *colour,
+                    2.0,
+                );
             }
         }
-        for curve in paper.iter().filter(|c| c.goal == goal.as_str()) {
+    }
+
+    /// The paper's points on `goal`, as markers in their type's colour.
+    fn paper(&self, d: &mut Drawing, paper: &[&PaperCurve], goal: &str) {
+        for curve in paper.iter().filter(|c| c.goal == goal) {
             let Some(k) = TYPES.iter().position(|t| t.name() == curve.kind) else {
                 continue;
             };
             for (i, &q) in curve.values.iter().enumerate().filter(|(_, q)| q.is_finite()) {
-                let (x, y) = at(f64::from((i as u32 + 1) * PAPER_FIG4_EVERY), q);
-                marker(&mut d, (x, y), COLOURS[k]);
+                let (x, y) = self.at(f64::from((i as u32 + 1) * PAPER_FIG4_EVERY), q);
+                marker(d, (x, y), COLOURS[k]);
             }
         }
     }
-    legend(&mut d, margin, f64::from(height) - 14.0, !paper.is_empty());
-    d.save(stem)
 }
 
 /// A hollow square at `at`: one point of the paper's curves.
@@ -330,7 +414,7 @@ fn legend(d: &mut Drawing, x: f64, y: f64, paper: bool) {
 
 /// A confusion matrix (rows: true type; columns: predicted, credit shared
 /// over ties), shaded by row share, into `<stem>.svg`/`.png`.
-pub fn confusion(matrix: &[[f64; 5]; 5], model: Model, readout: &str, stem: &Path) -> Result<(), String> {
+pub fn confusion(matrix: &[[f64; 5]; 5], model: Model, readout: &str, stem: &Path) -> Result<(), PlotError> {
     let (cell, left, top) = (60.0, 110.0, 70.0);
     let mut d = Drawing::new((left + 5.0 * cell + 20.0) as u32, (top + 5.0 * cell + 30.0) as u32);
     d.text(

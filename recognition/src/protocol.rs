@@ -166,16 +166,52 @@ pub enum IpVariant {
     SharedGoal,
 }
 
+/// Why a protocol's value was refused: a name that is none of a choice's
+/// options (a flag's value, or a `protocol.json` read back), or an observer
+/// level the protocol does not allow.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ProtocolError {
+    /// A value that names none of a choice's options.
+    #[error("unknown {what} `{text}` (expected {options})")]
+    Unknown {
+        /// What was being chosen (`target`, `model`, ...).
+        what: &'static str,
+        /// The value given.
+        text: String,
+        /// The options, as the message lists them.
+        options: &'static str,
+    },
+    /// A target whose observer would be above `--max-observer-level`.
+    #[error(
+        "target {} at level {target_level} needs observer level {level}, above --max-observer-level {max}",
+        .target.name()
+    )]
+    ObserverTooHigh {
+        /// The target.
+        target: Robot,
+        /// The target's level in the video.
+        target_level: u8,
+        /// The observer level it needs.
+        level: u8,
+        /// The highest level allowed.
+        max: u8,
+    },
+}
+
 /// A flag value that names none of a choice's options.
-fn unknown(what: &str, text: &str, options: &str) -> String {
-    format!("unknown {what} `{text}` (expected {options})")
+fn unknown(what: &'static str, text: &str, options: &'static str) -> ProtocolError {
+    ProtocolError::Unknown {
+        what,
+        text: text.to_string(),
+        options,
+    }
 }
 
 macro_rules! named {
     ($ty:ty, $what:literal, [$($name:literal => $value:expr),+ $(,)?]) => {
         impl FromStr for $ty {
-            type Err = String;
-            fn from_str(text: &str) -> Result<$ty, String> {
+            type Err = ProtocolError;
+            fn from_str(text: &str) -> Result<$ty, ProtocolError> {
                 match text {
                     $($name => Ok($value),)+
                     _ => Err(unknown($what, text, concat!($($name, " "),+).trim_end())),
@@ -195,8 +231,8 @@ named!(Readout, "readout", [
 ]);
 
 impl FromStr for ObserverMode {
-    type Err = String;
-    fn from_str(text: &str) -> Result<ObserverMode, String> {
+    type Err = ProtocolError;
+    fn from_str(text: &str) -> Result<ObserverMode, ProtocolError> {
         match text {
             "matched" => Ok(ObserverMode::Matched),
             "robot" => Ok(ObserverMode::Robot),
@@ -333,18 +369,19 @@ pub fn episode_seed(base: u64, id: u32, level: u8) -> u64 {
 
 /// The level-`level` observer a target at `target_level` needs in matched
 /// mode, or an error above `max`.
-pub fn observer_level(mode: ObserverMode, target: Robot, levels: [u8; 2], max: u8) -> Result<u8, String> {
+pub fn observer_level(mode: ObserverMode, target: Robot, levels: [u8; 2], max: u8) -> Result<u8, ProtocolError> {
     let level = match mode {
         ObserverMode::Matched => levels[target.index()] + 1,
         ObserverMode::Robot => levels[target.other().index()],
         ObserverMode::Level(n) => n,
     };
     if level > max {
-        return Err(format!(
-            "target {} at level {} needs observer level {level}, above --max-observer-level {max}",
-            target.name(),
-            levels[target.index()]
-        ));
+        return Err(ProtocolError::ObserverTooHigh {
+            target,
+            target_level: levels[target.index()],
+            level,
+            max,
+        });
     }
     Ok(level)
 }

@@ -6,7 +6,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -233,24 +233,24 @@ impl Record {
     /// Checks what a record promises: the schema, the orders, one row of
     /// five finite non-negative numbers summing to 1 ± 1e-6 per tick 0..=T,
     /// and the readout ticks of T.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), RecordProblem> {
         if self.schema != SCHEMA {
-            return Err(format!("schema `{}`, expected `{SCHEMA}`", self.schema));
+            return Err(RecordProblem::Schema(self.schema.clone()));
         }
         let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         if self.types != names(&TYPES.map(|k| k.name())) || self.goals != names(&GOALS.map(|g| g.name())) {
-            return Err("types or goals not in the canonical order".into());
+            return Err(RecordProblem::Order);
         }
         if self.levels.yellow != crate::protocol::robot_levels(self.video_level)[0]
             || self.levels.red != crate::protocol::robot_levels(self.video_level)[1]
         {
-            return Err(format!(
-                "levels {:?} do not follow from video level {}",
-                self.levels, self.video_level
-            ));
+            return Err(RecordProblem::Levels {
+                levels: self.levels,
+                video_level: self.video_level,
+            });
         }
         if self.other != self.target.other() {
-            return Err("`other` is the target itself".into());
+            return Err(RecordProblem::Other);
         }
         let keys: Vec<&str> = self.series.interaction.keys().map(String::as_str).collect();
         let expected: Vec<&str> = if self.grounded_output {
@@ -261,11 +261,15 @@ impl Record {
             vec![UNGROUNDED]
         };
         if keys != expected {
-            return Err(format!("interaction rows {keys:?}, expected {expected:?}"));
+            let owned = |v: Vec<&str>| v.into_iter().map(String::from).collect();
+            return Err(RecordProblem::Rows {
+                keys: owned(keys),
+                expected: owned(expected),
+            });
         }
         let len = self.episode.steps as usize + 1;
         if !self.series.t.iter().copied().eq(0..len as u32) {
-            return Err("series ticks are not 0..=T".into());
+            return Err(RecordProblem::Ticks);
         }
         let lengths_ok = self
             .series
@@ -274,30 +278,200 @@ impl Record {
             .is_none_or(|m| m.values().all(|v| v.len() == len))
             && self.series.goal_pair.as_ref().is_none_or(|v| v.len() == len);
         if !lengths_ok {
-            return Err(format!("goal series not of {len} ticks"));
+            return Err(RecordProblem::GoalSeries { len });
         }
         if self.series.t.len() != len || self.series.p_none.len() != len {
-            return Err(format!(
-                "series of {} ticks for an episode of {}",
-                self.series.t.len(),
-                self.episode.steps
-            ));
+            return Err(RecordProblem::SeriesLength {
+                ticks: self.series.t.len(),
+                steps: self.episode.steps,
+            });
         }
         for (goal, rows) in &self.series.interaction {
             if rows.len() != len {
-                return Err(format!("row `{goal}` has {} ticks, expected {len}", rows.len()));
+                return Err(RecordProblem::RowLength {
+                    goal: goal.clone(),
+                    ticks: rows.len(),
+                    len,
+                });
             }
             for (t, row) in rows.iter().enumerate() {
                 let sum: f64 = row.iter().sum();
                 if row.iter().any(|x| !x.is_finite() || *x < 0.0) || (sum - 1.0).abs() > 1e-6 {
-                    return Err(format!("row `{goal}` at t = {t} is not a distribution: {row:?}"));
+                    return Err(RecordProblem::NotDistribution {
+                        goal: goal.clone(),
+                        t,
+                        row: *row,
+                    });
                 }
             }
         }
         if self.readouts != Readouts::of(self.episode.steps) {
-            return Err("readout ticks do not follow from the episode's length".into());
+            return Err(RecordProblem::Readouts);
         }
         Ok(())
+    }
+}
+
+/// What [`Record::check`] finds wrong with a record: the promise of the
+/// schema it breaks.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RecordProblem {
+    /// Another schema's record.
+    #[error("schema `{0}`, expected `{SCHEMA}`")]
+    Schema(String),
+    /// Types or goals listed in another order.
+    #[error("types or goals not in the canonical order")]
+    Order,
+    /// Levels that are not the video level's.
+    #[error("levels {levels:?} do not follow from video level {video_level}")]
+    Levels {
+        /// The levels recorded.
+        levels: Levels,
+        /// The video level recorded.
+        video_level: u8,
+    },
+    /// `other` names the target.
+    #[error("`other` is the target itself")]
+    Other,
+    /// Rows of other goals than the record's grounding promises.
+    #[error("interaction rows {keys:?}, expected {expected:?}")]
+    Rows {
+        /// The rows recorded.
+        keys: Vec<String>,
+        /// The rows expected.
+        expected: Vec<String>,
+    },
+    /// A tick list other than `0..=T`.
+    #[error("series ticks are not 0..=T")]
+    Ticks,
+    /// Goal series of another length than the episode's.
+    #[error("goal series not of {len} ticks")]
+    GoalSeries {
+        /// The length expected, T + 1.
+        len: usize,
+    },
+    /// A series of another length than the episode's.
+    #[error("series of {ticks} ticks for an episode of {steps}")]
+    SeriesLength {
+        /// The series' ticks.
+        ticks: usize,
+        /// The episode's T.
+        steps: u32,
+    },
+    /// A row of another length than the episode's.
+    #[error("row `{goal}` has {ticks} ticks, expected {len}")]
+    RowLength {
+        /// The row's goal.
+        goal: String,
+        /// Its ticks.
+        ticks: usize,
+        /// The length expected, T + 1.
+        len: usize,
+    },
+    /// A row that is not a probability distribution.
+    #[error("row `{goal}` at t = {t} is not a distribution: {row:?}")]
+    NotDistribution {
+        /// The row's goal.
+        goal: String,
+        /// The tick.
+        t: usize,
+        /// The row.
+        row: [f64; 5],
+    },
+    /// Readout ticks that are not the episode's.
+    #[error("readout ticks do not follow from the episode's length")]
+    Readouts,
+}
+
+/// Why a file of JSON lines (records, an index) could not be read or
+/// appended to. [`RecordError::is_bad_input`] tells a file that is not what
+/// it should be from a write that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file exists but cannot be read.
+    #[error("{}: cannot read: {error}", .path.display())]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A whole line that is not a value of the file's kind.
+    #[error("{}:{line}: not a record of this kind: {error}", .path.display())]
+    NotOfKind {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line.
+        line: usize,
+        /// What the JSON reader said.
+        error: serde_json::Error,
+    },
+    /// A record that breaks a promise of the schema.
+    #[error("{}:{line}: {problem}", .path.display())]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line.
+        line: usize,
+        /// What is wrong.
+        problem: RecordProblem,
+    },
+    /// A second record of a key the file has already.
+    #[error("{}:{line}: a second record of the same key", .path.display())]
+    Repeated {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line of the second.
+        line: usize,
+    },
+    /// The file cannot be opened to append to.
+    #[error("{}: cannot open for appending: {error}", .path.display())]
+    Open {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A cut-off last line cannot be dropped.
+    #[error("{}: {error}", .path.display())]
+    Truncate {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A line cannot be written as JSON.
+    #[error("{}: {error}", .path.display())]
+    Serialize {
+        /// The file.
+        path: PathBuf,
+        /// What the JSON writer said.
+        error: serde_json::Error,
+    },
+    /// Lines cannot be written or synced.
+    #[error("{}: cannot write: {error}", .path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+}
+
+impl RecordError {
+    /// Whether the file is at fault (it cannot be read, or is not what it
+    /// should be: bad input) rather than a write that failed (a failure).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            RecordError::Unreadable { .. }
+            | RecordError::NotOfKind { .. }
+            | RecordError::Invalid { .. }
+            | RecordError::Repeated { .. } => true,
+            RecordError::Open { .. }
+            | RecordError::Truncate { .. }
+            | RecordError::Serialize { .. }
+            | RecordError::Write { .. } => false,
+        }
     }
 }
 
@@ -312,14 +486,20 @@ pub struct RecordFile {
 
 impl RecordFile {
     /// Reads `path` (an absent file has no records).
-    pub fn read(path: &Path) -> Result<RecordFile, String> {
+    pub fn read(path: &Path) -> Result<RecordFile, RecordError> {
         let (records, whole_bytes) = read_lines::<Record>(path)?;
         let mut seen = BTreeSet::new();
         for (n, record) in records.iter().enumerate() {
-            let at = format!("{}:{}", path.display(), n + 1);
-            record.check().map_err(|e| format!("{at}: {e}"))?;
+            record.check().map_err(|problem| RecordError::Invalid {
+                path: path.to_path_buf(),
+                line: n + 1,
+                problem,
+            })?;
             if !seen.insert(record.key()) {
-                return Err(format!("{at}: a second record of the same key"));
+                return Err(RecordError::Repeated {
+                    path: path.to_path_buf(),
+                    line: n + 1,
+                });
             }
         }
         Ok(RecordFile { records, whole_bytes })
@@ -329,44 +509,55 @@ impl RecordFile {
 /// Appends lines to a JSONL file, each batch written at once and synced.
 pub struct Appender {
     file: File,
-    name: String,
+    path: PathBuf,
 }
 
 impl Appender {
     /// Opens `path` for appending, first cutting it to `keep` bytes (dropping
     /// a line a kill cut off).
-    pub fn open(path: &Path, keep: u64) -> Result<Appender, String> {
-        let name = path.display().to_string();
-        let file = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(|e| format!("{name}: cannot open for appending: {e}"))?;
-        file.set_len(keep).map_err(|e| format!("{name}: {e}"))?;
-        Ok(Appender { file, name })
+    pub fn open(path: &Path, keep: u64) -> Result<Appender, RecordError> {
+        let path = path.to_path_buf();
+        let file = match OpenOptions::new().create(true).append(true).open(&path) {
+            Ok(file) => file,
+            Err(error) => return Err(RecordError::Open { path, error }),
+        };
+        if let Err(error) = file.set_len(keep) {
+            return Err(RecordError::Truncate { path, error });
+        }
+        Ok(Appender { file, path })
     }
 
     /// Writes `lines` (each one JSON value) in one write, then syncs.
-    pub fn append<T: Serialize>(&mut self, lines: &[T]) -> Result<(), String> {
+    pub fn append<T: Serialize>(&mut self, lines: &[T]) -> Result<(), RecordError> {
         let mut bytes = Vec::new();
         for line in lines {
-            serde_json::to_writer(&mut bytes, line).map_err(|e| format!("{}: {e}", self.name))?;
+            serde_json::to_writer(&mut bytes, line).map_err(|error| RecordError::Serialize {
+                path: self.path.clone(),
+                error,
+            })?;
             bytes.push(b'\n');
         }
         self.file
             .write_all(&bytes)
             .and_then(|()| self.file.sync_data())
-            .map_err(|e| format!("{}: cannot write: {e}", self.name))
+            .map_err(|error| RecordError::Write {
+                path: self.path.clone(),
+                error,
+            })
     }
 }
 
 /// The whole lines of a JSONL file of `T` (absent: none), with their bytes.
-pub fn read_lines<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<(Vec<T>, u64), String> {
-    let name = path.display();
+pub fn read_lines<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<(Vec<T>, u64), RecordError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((Vec::new(), 0)),
-        Err(e) => return Err(format!("{name}: cannot read: {e}")),
+        Err(error) => {
+            return Err(RecordError::Unreadable {
+                path: path.to_path_buf(),
+                error,
+            });
+        }
     };
     let mut out = Vec::new();
     let mut bytes = 0u64;
@@ -374,7 +565,11 @@ pub fn read_lines<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<(Vec<T>, 
         if !line.ends_with('\n') {
             break;
         }
-        out.push(serde_json::from_str(line).map_err(|e| format!("{name}:{}: not a record of this kind: {e}", n + 1))?);
+        out.push(serde_json::from_str(line).map_err(|error| RecordError::NotOfKind {
+            path: path.to_path_buf(),
+            line: n + 1,
+            error,
+        })?);
         bytes += line.len() as u64;
     }
     Ok((out, bytes))

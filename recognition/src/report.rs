@@ -1,7 +1,7 @@
 //! `table1.md` and `table1.csv`: our numbers beside the paper's.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::protocol::{Model, Readout, TYPES};
 use crate::summary::{PAPER_PER_GOAL, PAPER_TABLE1, Summary, headline};
@@ -104,8 +104,21 @@ fn per_goal_table(summary: &Summary, readout: Readout, md: &mut String) {
     md.push('\n');
 }
 
+/// Why the tables could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A table's file cannot be written.
+    #[error("{}: cannot write: {error}", .path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+}
+
 /// Renders `table1.md` and `table1.csv` into `dir`.
-pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
+pub fn write(summary: &Summary, dir: &Path) -> Result<(), ReportError> {
     let headline_readout = summary.protocol.scoring.headline_readout;
     let mut md = String::new();
     heading(summary, &mut md);
@@ -125,7 +138,7 @@ pub fn write(summary: &Summary, dir: &Path) -> Result<(), String> {
     claims_and_episodes(summary, headline_readout, &mut md);
     notes(summary, &mut md);
     let path = dir.join("table1.md");
-    std::fs::write(&path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    std::fs::write(&path, md).map_err(|error| ReportError::Write { path, error })?;
     write_csv(summary, dir)
 }
 
@@ -279,7 +292,7 @@ fn notes(summary: &Summary, md: &mut String) {
 }
 
 /// `table1.csv`: every row of the table, with the paper's figure.
-fn write_csv(summary: &Summary, dir: &Path) -> Result<(), String> {
+fn write_csv(summary: &Summary, dir: &Path) -> Result<(), ReportError> {
     let mut csv = String::from("model,readout,type,n,macro,pooled,soft_macro,paper\n");
     for r in &summary.table {
         let t = TYPES.iter().position(|k| k.name() == r.kind).expect("a type");
@@ -298,5 +311,5 @@ fn write_csv(summary: &Summary, dir: &Path) -> Result<(), String> {
         );
     }
     let path = dir.join("table1.csv");
-    std::fs::write(&path, csv).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    std::fs::write(&path, csv).map_err(|error| ReportError::Write { path, error })
 }

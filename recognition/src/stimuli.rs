@@ -3,7 +3,7 @@
 //! episodes: played by the project's planner with the experiment's end rule,
 //! written as the project's ordinary records.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use world::rng::Rng;
@@ -20,9 +20,44 @@ pub struct Numbered {
     pub scenario: Scenario,
 }
 
+/// Why the stimuli could not be had: a scenario file that is not one, or
+/// an episode record that cannot be read to hash.
+#[derive(Debug, thiserror::Error)]
+pub enum StimuliError {
+    /// The scenarios themselves are malformed (the paper's CSV format).
+    #[error(transparent)]
+    Scenarios(#[from] world::InputError),
+    /// The `id` column cannot be read.
+    #[error("{origin}: {error}")]
+    Ids {
+        /// The scenario file.
+        origin: String,
+        /// What the CSV reader said.
+        error: csv::Error,
+    },
+    /// Two rows with one id.
+    #[error("{origin}:{line}: scenario id {id} appears twice")]
+    DuplicateId {
+        /// The scenario file.
+        origin: String,
+        /// The 1-based line of the second row.
+        line: usize,
+        /// The id.
+        id: u32,
+    },
+    /// A file that cannot be read to hash.
+    #[error("{}: {error}", .path.display())]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+}
+
 /// The scenarios of a paper-format CSV with their ids, in file order.
-pub fn load_scenarios(text: &str, origin: &str) -> Result<Vec<Numbered>, String> {
-    let scenarios = world::scenario::parse_paper_csv(text, origin).map_err(|e| e.to_string())?;
+pub fn load_scenarios(text: &str, origin: &str) -> Result<Vec<Numbered>, StimuliError> {
+    let scenarios = world::scenario::parse_paper_csv(text, origin)?;
     #[derive(Deserialize)]
     struct Id {
         id: u32,
@@ -32,11 +67,18 @@ pub fn load_scenarios(text: &str, origin: &str) -> Result<Vec<Numbered>, String>
         .deserialize::<Id>()
         .map(|r| r.map(|i| i.id))
         .collect::<Result<_, _>>()
-        .map_err(|e| format!("{origin}: {e}"))?;
+        .map_err(|error| StimuliError::Ids {
+            origin: origin.to_string(),
+            error,
+        })?;
     let mut seen = std::collections::BTreeSet::new();
     for (n, id) in ids.iter().enumerate() {
         if !seen.insert(*id) {
-            return Err(format!("{origin}:{}: scenario id {id} appears twice", n + 2));
+            return Err(StimuliError::DuplicateId {
+                origin: origin.to_string(),
+                line: n + 2,
+                id: *id,
+            });
         }
     }
     Ok(ids
@@ -229,7 +271,10 @@ pub fn episode_id(id: u32, level: u8) -> String {
 }
 
 /// The SHA-256 of the file at `path`.
-pub fn file_sha256(path: &Path) -> Result<String, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn file_sha256(path: &Path) -> Result<String, StimuliError> {
+    let bytes = std::fs::read(path).map_err(|error| StimuliError::Unreadable {
+        path: path.to_path_buf(),
+        error,
+    })?;
     Ok(crate::protocol::sha256_hex(&bytes))
 }

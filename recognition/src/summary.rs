@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::protocol::{Model, Protocol, Readout, TYPES, Tie};
+use crate::protocol::{Model, Protocol, Readout, Robot, TYPES, Tie};
 use crate::record::Record;
 use crate::score::{self, BreakdownRow, Cell, NoneSlots, Scored, TypeRow};
 use crate::stimuli::{Numbered, Truth};
@@ -393,20 +393,45 @@ pub fn claims(table: &[TypeRow], readout: Readout) -> Vec<Claim> {
     out
 }
 
+/// Why records cannot be summarized: one that does not match the
+/// scenario file the summary reads their truth against.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SummaryError {
+    /// A record of a scenario the file does not have.
+    #[error("a record of scenario {scenario}, which the scenario file lacks")]
+    UnknownScenario {
+        /// The record's scenario id.
+        scenario: u32,
+    },
+    /// A record whose truth is not its scenario's.
+    #[error(
+        "the record of scenario {scenario} ({}, {}) holds a truth the scenario file does not give",
+        .target.name(),
+        .model.name()
+    )]
+    Truth {
+        /// The record's scenario id.
+        scenario: u32,
+        /// Its target.
+        target: Robot,
+        /// Its model.
+        model: Model,
+    },
+}
+
 /// Checks every record's truth against its scenario.
-pub fn check_truth(records: &[Record], scenarios: &[Numbered]) -> Result<(), String> {
+pub fn check_truth(records: &[Record], scenarios: &[Numbered]) -> Result<(), SummaryError> {
     for r in records {
         let scenario = scenarios
             .iter()
             .find(|s| s.id == r.scenario)
-            .ok_or_else(|| format!("a record of scenario {}, which the scenario file lacks", r.scenario))?;
+            .ok_or(SummaryError::UnknownScenario { scenario: r.scenario })?;
         if r.truth != Truth::of(&scenario.scenario, r.target) {
-            return Err(format!(
-                "the record of scenario {} ({}, {}) holds a truth the scenario file does not give",
-                r.scenario,
-                r.target.name(),
-                r.model.name()
-            ));
+            return Err(SummaryError::Truth {
+                scenario: r.scenario,
+                target: r.target,
+                model: r.model,
+            });
         }
     }
     Ok(())

@@ -129,7 +129,7 @@ fn a_wrong_file_is_refused_by_name() {
     Classifier::new(4, 0).unwrap().save(&path).unwrap();
     let bytes = std::fs::read(&path).unwrap();
 
-    let other_width = Classifier::load(&path, 8).err().unwrap();
+    let other_width = Classifier::load(&path, 8).err().unwrap().to_string();
     assert!(
         other_width.contains(&shown) && other_width.contains("hidden width 8"),
         "{other_width}"
@@ -137,18 +137,18 @@ fn a_wrong_file_is_refused_by_name() {
     assert!(Classifier::load(&path, 4).is_ok());
 
     std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
-    let truncated = Classifier::load(&path, 4).err().unwrap();
+    let truncated = Classifier::load(&path, 4).err().unwrap().to_string();
     assert!(
         truncated.contains(&shown) && truncated.contains("truncated"),
         "{truncated}"
     );
 
     std::fs::write(&path, b"{\"not\": \"safetensors\"}").unwrap();
-    let not_safetensors = Classifier::load(&path, 4).err().unwrap();
+    let not_safetensors = Classifier::load(&path, 4).err().unwrap().to_string();
     assert!(not_safetensors.contains(&shown), "{not_safetensors}");
 
     let _ = std::fs::remove_file(&path);
-    let missing = Classifier::load(&path, 4).err().unwrap();
+    let missing = Classifier::load(&path, 4).err().unwrap().to_string();
     assert!(missing.contains(&shown), "{missing}");
     for e in [other_width, truncated, not_safetensors, missing] {
         assert!(!e.contains('\n'), "one line: {e}");

@@ -65,6 +65,6 @@ fn a_csv_with_a_repeated_id_is_refused() {
     let mut lines: Vec<&str> = PAPER.lines().take(3).collect();
     let second = lines[2].replacen("2,", "1,", 1);
     lines[2] = &second;
-    let err = load_scenarios(&lines.join("\n"), "x.csv").unwrap_err();
+    let err = load_scenarios(&lines.join("\n"), "x.csv").unwrap_err().to_string();
     assert!(err.contains("x.csv:3") && err.contains("twice"), "{err}");
 }

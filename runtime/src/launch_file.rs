@@ -286,7 +286,7 @@ impl LaunchFile {
         file.check().map_err(|problem| InputError {
             origin,
             line: None,
-            problem,
+            problem: problem.to_string(),
         })?;
         Ok(file)
     }
@@ -308,7 +308,7 @@ impl LaunchFile {
 
     /// Exactly one solver and one world, one robot of each colour, distinct
     /// names, and planner values the flags would accept.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), LaunchProblem> {
         self.check_settings()?;
         self.check_solvers()?;
         self.check_hosts()?;
@@ -317,73 +317,64 @@ impl LaunchFile {
     }
 
     /// The planner's, pruning's and episode's values, and the deadline.
-    fn check_settings(&self) -> Result<(), String> {
+    fn check_settings(&self) -> Result<(), LaunchProblem> {
         self.planner.check()?;
         self.pruning.check()?;
         if self.episode.fixed_length && self.episode.settle_ticks.is_some() {
-            return Err(
-                "[episode]: settle_ticks and fixed_length cannot both be given: a fixed length never settles".into(),
-            );
+            return Err(LaunchProblem::SettleAndFixedLength);
         }
         if self.deadline_ms == 0 {
-            return Err("a deadline_ms of 0 leaves no robot time to answer".into());
+            return Err(LaunchProblem::NoDeadline);
         }
-        if let Some(levels) = self.episode.levels {
-            for level in levels {
-                world::episode::parse_level(&level.to_string()).map_err(|e| format!("episode.levels: {e}"))?;
-            }
+        if let Some(levels) = self.episode.levels
+            && let Some(&level) = levels.iter().find(|&&l| l > world::scenario::MAX_LEVEL)
+        {
+            return Err(LaunchProblem::Level(level));
         }
         if self.episode.ticks == Some(0) {
-            return Err("episode.ticks must be at least 1".into());
+            return Err(LaunchProblem::NoTicks);
         }
         Ok(())
     }
 
     /// One world; one solver here or all on other hosts, with the solver's
     /// own settings left to those hosts; Zenoh settings only with hosts.
-    fn check_solvers(&self) -> Result<(), String> {
+    fn check_solvers(&self) -> Result<(), LaunchProblem> {
         let count = |k: Kind| self.processes.iter().filter(|p| p.kind == k).count();
         let remote = self.solver_hosts().len();
         if count(Kind::World) != 1 || (remote == 0 && count(Kind::Solver) != 1) {
-            return Err(
-                "a run needs exactly one solver and one world process (or, for the solver, solvers all on other hosts)"
-                    .into(),
-            );
+            return Err(LaunchProblem::SolverAndWorld);
         }
         let defaults = PlannerArgs::default();
         let solver_flags = |p: &PlannerArgs| (p.backend, p.threads, p.memory_mib, p.cache_mib);
         if remote > 0 && solver_flags(&self.planner) != solver_flags(&defaults) {
-            return Err("backend, threads, memory_mib and cache_mib are the solver host's (`lsmdp serve solver --backend B -- --threads N`), not a run's on remote solvers".into());
+            return Err(LaunchProblem::SolverSettingsOfHost);
         }
         if self.zenoh_config.is_some() && self.processes.iter().all(|p| p.host.is_none()) {
-            return Err("zenoh_config is for runs with solvers or robots on other hosts (`host`)".into());
+            return Err(LaunchProblem::ZenohWithoutHosts);
         }
         if remote > 0 && remote != count(Kind::Solver) {
-            return Err("a run's solvers are all on this host (one) or all on other hosts (`host`), not both".into());
+            return Err(LaunchProblem::SolversHereAndThere);
         }
         Ok(())
     }
 
     /// Only solvers and social or scripted robots on other hosts, each at an endpoint.
-    fn check_hosts(&self) -> Result<(), String> {
+    fn check_hosts(&self) -> Result<(), LaunchProblem> {
         for p in &self.processes {
             match (&p.host, p.kind) {
                 (None, _) => {}
                 (Some(endpoint), Kind::Solver | Kind::Social | Kind::Scripted) => {
-                    bus_schemas::endpoint::parse_endpoint(endpoint)
-                        .map_err(|e| format!("process {}: host {e}", p.name))?;
+                    bus_schemas::endpoint::parse_endpoint(endpoint).map_err(|e| LaunchProblem::Host {
+                        process: p.name.clone(),
+                        problem: e,
+                    })?;
                 }
                 (Some(_), Kind::Human) => {
-                    return Err(format!(
-                        "process {}: a human robot plays at the launcher's terminal, not on another host",
-                        p.name
-                    ));
+                    return Err(LaunchProblem::RemoteHuman(p.name.clone()));
                 }
                 (Some(_), Kind::World | Kind::Relay) => {
-                    return Err(format!(
-                        "process {}: the world runs beside its launcher, which writes its record",
-                        p.name
-                    ));
+                    return Err(LaunchProblem::RemoteWorld(p.name.clone()));
                 }
             }
         }
@@ -392,7 +383,7 @@ impl LaunchFile {
 
     /// One robot of each colour; plans for scripted robots alone; deadlines
     /// for robots alone; one human at most.
-    fn check_robots(&self) -> Result<(), String> {
+    fn check_robots(&self) -> Result<(), LaunchProblem> {
         let is_robot = |p: &&ProcessSpec| p.kind.agent().is_some();
         for robot in 0..2 {
             let n = self
@@ -402,37 +393,31 @@ impl LaunchFile {
                 .filter(|p| p.robot == Some(robot))
                 .count();
             if n != 1 {
-                return Err(format!("a run needs exactly one robot {robot} process, found {n}"));
+                return Err(LaunchProblem::RobotCount { robot, found: n });
             }
         }
         for p in &self.processes {
             if is_robot(&p) && p.robot.is_none_or(|r| r > 1) {
-                return Err(format!("process {} is a robot and needs robot = 0 or 1", p.name));
+                return Err(LaunchProblem::NoColour(p.name.clone()));
             }
             if (p.kind == Kind::Scripted) != p.plan.is_some() {
-                return Err(format!(
-                    "process {}: a scripted robot, and only one, has a plan",
-                    p.name
-                ));
+                return Err(LaunchProblem::Plan(p.name.clone()));
             }
             if p.deadline_ms == Some(0) {
-                return Err(format!(
-                    "process {}: a deadline_ms of 0 leaves no time to answer",
-                    p.name
-                ));
+                return Err(LaunchProblem::NoRobotDeadline(p.name.clone()));
             }
             if p.deadline_ms.is_some() && !is_robot(&p) {
-                return Err(format!("process {}: only robots have a deadline_ms", p.name));
+                return Err(LaunchProblem::DeadlineOfNoRobot(p.name.clone()));
             }
         }
         if self.processes.iter().filter(|p| p.kind == Kind::Human).count() > 1 {
-            return Err("one terminal holds one human robot at most".into());
+            return Err(LaunchProblem::TwoHumans);
         }
         Ok(())
     }
 
     /// Distinct process names of letters, digits, `_` or `-`.
-    fn check_names(&self) -> Result<(), String> {
+    fn check_names(&self) -> Result<(), LaunchProblem> {
         if let Some(p) = self.processes.iter().find(|p| {
             p.name.is_empty()
                 || !p
@@ -440,13 +425,91 @@ impl LaunchFile {
                     .bytes()
                     .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
         }) {
-            return Err(format!("process name `{}` must be letters, digits, `_` or `-`", p.name));
+            return Err(LaunchProblem::Name(p.name.clone()));
         }
         let mut names: Vec<&str> = self.processes.iter().map(|p| p.name.as_str()).collect();
         names.sort();
         if names.windows(2).any(|w| w[0] == w[1]) {
-            return Err("process names must be distinct".into());
+            return Err(LaunchProblem::SameNames);
         }
         Ok(())
     }
+}
+
+/// Why a launch file, or the flags standing for one, cannot be run: found by
+/// [`LaunchFile::check`] before anything starts.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchProblem {
+    /// A `[planner]` or `[pruning]` value its flag would not take.
+    #[error(transparent)]
+    Field(#[from] agents::args::FieldValueError),
+    /// Both ways of ending an episode at once.
+    #[error("[episode]: settle_ticks and fixed_length cannot both be given: a fixed length never settles")]
+    SettleAndFixedLength,
+    /// The run's deadline is 0.
+    #[error("a deadline_ms of 0 leaves no robot time to answer")]
+    NoDeadline,
+    /// A level above the planner's deepest.
+    #[error("episode.levels: level {0} is outside 0..{max}", max = world::scenario::MAX_LEVEL)]
+    Level(u8),
+    /// An episode of no ticks.
+    #[error("episode.ticks must be at least 1")]
+    NoTicks,
+    /// Not one solver and one world.
+    #[error("a run needs exactly one solver and one world process (or, for the solver, solvers all on other hosts)")]
+    SolverAndWorld,
+    /// Solver settings given to a run whose solvers are on other hosts.
+    #[error(
+        "backend, threads, memory_mib and cache_mib are the solver host's (`lsmdp serve solver --backend B -- --threads N`), not a run's on remote solvers"
+    )]
+    SolverSettingsOfHost,
+    /// A Zenoh configuration for a run on one host.
+    #[error("zenoh_config is for runs with solvers or robots on other hosts (`host`)")]
+    ZenohWithoutHosts,
+    /// Solvers both here and on other hosts.
+    #[error("a run's solvers are all on this host (one) or all on other hosts (`host`), not both")]
+    SolversHereAndThere,
+    /// A process's host that is no endpoint.
+    #[error("process {process}: host {problem}")]
+    Host {
+        /// The process's name.
+        process: String,
+        /// What is wrong with its endpoint.
+        problem: bus_schemas::endpoint::EndpointError,
+    },
+    /// A human robot placed on another host.
+    #[error("process {0}: a human robot plays at the launcher's terminal, not on another host")]
+    RemoteHuman(String),
+    /// The world or a relay placed on another host.
+    #[error("process {0}: the world runs beside its launcher, which writes its record")]
+    RemoteWorld(String),
+    /// Not one robot of a colour.
+    #[error("a run needs exactly one robot {robot} process, found {found}")]
+    RobotCount {
+        /// The colour, 0 or 1.
+        robot: u8,
+        /// How many processes are that robot.
+        found: usize,
+    },
+    /// A robot with no colour, or one other than 0 and 1.
+    #[error("process {0} is a robot and needs robot = 0 or 1")]
+    NoColour(String),
+    /// A plan on a robot that is not scripted, or a scripted one without.
+    #[error("process {0}: a scripted robot, and only one, has a plan")]
+    Plan(String),
+    /// A robot's deadline of 0.
+    #[error("process {0}: a deadline_ms of 0 leaves no time to answer")]
+    NoRobotDeadline(String),
+    /// A deadline on a process that is no robot.
+    #[error("process {0}: only robots have a deadline_ms")]
+    DeadlineOfNoRobot(String),
+    /// Two human robots.
+    #[error("one terminal holds one human robot at most")]
+    TwoHumans,
+    /// A process name with characters a bus name cannot hold.
+    #[error("process name `{0}` must be letters, digits, `_` or `-`")]
+    Name(String),
+    /// Two processes of one name.
+    #[error("process names must be distinct")]
+    SameNames,
 }

@@ -1,12 +1,15 @@
 //! The seam between the math and the hardware: a backend solves batches of
-//! independent value-iteration problems and keeps their tables by id.
+//! independent value-iteration problems and keeps their tables by id. Here
+//! too is what every backend runs alike: the schedule of a solve's sweeps,
+//! and a batch taken group by group (`solve_in_groups`).
 
+use std::collections::HashMap;
 use std::time::Instant;
 
 use thiserror::Error;
 
 use crate::bellman::Model;
-use crate::request::{SolveRequest, TableId};
+use crate::request::{SolveRequest, TableId, check_request};
 use crate::reward::GAMMA;
 
 /// Why a solve could not be done.
@@ -176,4 +179,131 @@ pub trait Backend {
 
     /// The layout's precomputed model (its valid states, its rewards).
     fn model(&self) -> &Model;
+}
+
+/// What a backend holds between calls, by id: its solved tables (`T`, on
+/// whatever memory it solves in), and the solves a deadline paused (`P`,
+/// their buffers and how far they got).
+pub(crate) struct Held<T, P> {
+    /// The solved tables.
+    pub tables: HashMap<TableId, T>,
+    /// The paused solves, to go on when a call names them again.
+    pub paused: HashMap<TableId, P>,
+}
+
+impl<T, P> Held<T, P> {
+    /// Nothing held.
+    pub fn new() -> Held<T, P> {
+        Held {
+            tables: HashMap::new(),
+            paused: HashMap::new(),
+        }
+    }
+
+    /// Drops table `id`, or the paused solve of that id.
+    pub fn remove(&mut self, id: TableId) {
+        self.tables.remove(&id);
+        self.paused.remove(&id);
+    }
+}
+
+/// How one solve of a group ended.
+pub(crate) enum Outcome<T, P> {
+    /// Solved: its table and stats.
+    Done(T, SolveStats),
+    /// Stopped at the deadline, to go on later.
+    Paused(P),
+}
+
+/// A backend that runs a batch in groups of solves that fit its memory
+/// together: what differs between backends, for the shape of
+/// [`Backend::solve_until`] they share ([`solve_in_groups`]).
+pub(crate) trait GroupBackend: Backend {
+    /// A solved table, as the backend keeps it.
+    type Table;
+    /// A paused solve, as the backend keeps it.
+    type Paused;
+
+    /// Its tables and paused solves.
+    fn held(&self) -> &Held<Self::Table, Self::Paused>;
+
+    /// The same, to change.
+    fn held_mut(&mut self) -> &mut Held<Self::Table, Self::Paused>;
+
+    /// How many of `jobs`, from the first, go in the next group (one at
+    /// least), or why not even the first can run.
+    fn group_len(&self, jobs: &[(TableId, &SolveRequest)]) -> Result<usize, SolveError>;
+
+    /// Runs a group, each solve new or resumed (`resumed`, in the group's
+    /// order), until `until`; returns how each one ended, in order.
+    #[allow(clippy::type_complexity)]
+    fn solve_group(
+        &mut self,
+        group: &[(TableId, &SolveRequest)],
+        resumed: Vec<Option<Self::Paused>>,
+        until: Option<Instant>,
+    ) -> Result<Vec<Outcome<Self::Table, Self::Paused>>, SolveError>;
+}
+
+/// [`Backend::solve_until`] of a [`GroupBackend`]: every new request checked
+/// first, then the batch group by group, each solved table and paused solve
+/// kept under its id. A batch fails whole: the tables and paused solves of
+/// the groups before the one that failed are dropped.
+pub(crate) fn solve_in_groups<B: GroupBackend>(
+    backend: &mut B,
+    jobs: &[(TableId, &SolveRequest)],
+    until: Option<Instant>,
+) -> Result<Vec<Option<SolveStats>>, SolveError> {
+    let held = backend.held();
+    for (id, request) in jobs {
+        if !held.paused.contains_key(id) {
+            check_request(request, backend.model(), |t| held.tables.contains_key(&t))?;
+        }
+    }
+    let mut stats = Vec::with_capacity(jobs.len());
+    let mut start = 0;
+    while start < jobs.len() {
+        let outcomes = match next_group(backend, &jobs[start..], until) {
+            Ok(outcomes) => outcomes,
+            Err(e) => {
+                // A batch fails whole: drop the tables and paused solves it made.
+                for (done, _) in &jobs[..start] {
+                    backend.held_mut().remove(*done);
+                }
+                return Err(e);
+            }
+        };
+        let len = outcomes.len();
+        let held = backend.held_mut();
+        for ((id, _), outcome) in jobs[start..].iter().zip(outcomes) {
+            match outcome {
+                Outcome::Done(table, s) => {
+                    held.tables.insert(*id, table);
+                    stats.push(Some(s));
+                }
+                Outcome::Paused(job) => {
+                    held.paused.insert(*id, job);
+                    stats.push(None);
+                }
+            }
+        }
+        start += len;
+    }
+    Ok(stats)
+}
+
+/// Runs the next group of `jobs` (from the first), its paused solves taken
+/// back to go on; returns how each of the group's solves ended.
+#[allow(clippy::type_complexity)]
+fn next_group<B: GroupBackend>(
+    backend: &mut B,
+    jobs: &[(TableId, &SolveRequest)],
+    until: Option<Instant>,
+) -> Result<Vec<Outcome<B::Table, B::Paused>>, SolveError> {
+    let group = &jobs[..backend.group_len(jobs)?];
+    let resumed = group
+        .iter()
+        .map(|(id, _)| backend.held_mut().paused.remove(id))
+        .collect();
+    backend.solve_group(group, resumed, until)
 }

@@ -23,5 +23,5 @@ pub use cpu::CpuBackend;
 pub use interaction::{TermInputs, WeightedHypothesis, interaction_term, linear_combination};
 pub use request::{Opponent, SolveRequest, SolveResult, TableId};
 pub use reward::Reward;
-pub use select::{BackendChoice, BackendOptions, DeviceBudget, open_backend, parse_mib, parse_threads};
+pub use select::{BackendChoice, BackendOptions, DeviceBudget, ThreadsError, open_backend, parse_mib, parse_threads};
 pub use solver::{Solver, SolverStats};

@@ -300,17 +300,26 @@ impl FixedMoves {
     }
 }
 
+/// A move code that does not say what the world does at its state: what
+/// [`check`] finds when a layout's rules outgrow the code.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("state {state}: its move code {code:#010x} decodes to other successors")]
+pub struct WrongMoveCode {
+    /// The dense state.
+    pub state: u32,
+    /// Its code.
+    pub code: u32,
+}
+
 /// Whether every state's decoded successors equal the world's (for tests,
 /// and for layouts whose rules might outgrow the code).
-pub fn check(layout: &Layout, valid: &[u32], codes: &[u32]) -> Result<(), String> {
+pub fn check(layout: &Layout, valid: &[u32], codes: &[u32]) -> Result<(), WrongMoveCode> {
     let deltas = MoveDeltas::new(layout);
     valid.par_iter().zip(codes).try_for_each(|(&s, &code)| {
         if decode(&deltas, s, code) == successor_indices(layout, s) {
             Ok(())
         } else {
-            Err(format!(
-                "state {s}: its move code {code:#010x} decodes to other successors"
-            ))
+            Err(WrongMoveCode { state: s, code })
         }
     })
 }

@@ -1,6 +1,10 @@
-//! What a robot asks of the solver, and what it gets back.
+//! What a robot asks of the solver, and what it gets back, and the checks a
+//! request passes before any backend solves it.
 
 use std::hash::Hasher;
+
+use crate::backend::{MAX_SWEEPS, SolveError};
+use crate::bellman::Model;
 
 #[cfg(feature = "process")]
 use bus_schemas::{MAX_MIXTURE, MAX_QUERY, SCHEMA_VERSION, SolveRequestMsg};
@@ -120,23 +124,89 @@ impl Hasher for Fnv1a {
     }
 }
 
+/// Checks a request against a layout's model and the tables a backend holds
+/// (`held`): what every backend runs before solving a new request (public
+/// for the fuzz targets in `fuzz/`).
+pub fn check_request(r: &SolveRequest, model: &Model, held: impl Fn(TableId) -> bool) -> Result<(), SolveError> {
+    let bad = |m: String| Err(SolveError::Invalid(m));
+    if r.robot > 1 {
+        return bad(format!("robot {} is not 0 or 1", r.robot));
+    }
+    if !(r.tol >= 0.0 && r.tol.is_finite() && (1..=MAX_SWEEPS).contains(&r.max_sweeps)) {
+        return bad(format!(
+            "tolerance {} and sweep cap {} must be >= 0 and in 1..={}",
+            r.tol, r.max_sweeps, MAX_SWEEPS
+        ));
+    }
+    if r.reward.iter().chain([&r.move_cost]).any(|c| !c.is_finite()) {
+        return bad("reward coefficients must be finite".into());
+    }
+    let known = |id: TableId| {
+        if held(id) {
+            Ok(())
+        } else {
+            Err(SolveError::UnknownTable(id.0))
+        }
+    };
+    if let Opponent::Mixture(parts) = &r.opponent {
+        if parts.is_empty() || parts.iter().any(|(w, _)| !(*w >= 0.0 && w.is_finite())) {
+            return bad("mixture weights must be finite, non-negative, and at least one".into());
+        }
+        for (_, id) in parts {
+            known(*id)?;
+        }
+    }
+    if let Some(id) = r.warm_start {
+        known(id)?;
+    }
+    if let Some(s) = r.query_states.iter().find(|&&s| model.position(s).is_none()) {
+        return bad(format!("query state {s} is not a valid state of the layout"));
+    }
+    Ok(())
+}
+
+/// Why a batch off `lsmdp/solver/solve` is not requests this solver reads:
+/// the batch is refused whole, with this line.
+#[cfg(feature = "process")]
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    /// A message of another schema version than this solver's.
+    #[error("schema version {found} (this solver speaks {})", SCHEMA_VERSION)]
+    Schema {
+        /// The version the message carries.
+        found: u32,
+    },
+    /// A robot other than 0 or 1, or more mixture parts or query states
+    /// than a message holds.
+    #[error("robot {robot}, mixture of {mixture}, {query} query states")]
+    OutOfRange {
+        /// The robot the message names.
+        robot: u32,
+        /// Its mixture length.
+        mixture: usize,
+        /// Its query length.
+        query: usize,
+    },
+}
+
 /// The wire requests as the library's, checked: how `lsmdp-solver` reads a
 /// batch off `lsmdp/solver/solve` (here, not in the binary, so the fuzz
 /// targets in `fuzz/` run the same code).
 #[cfg(feature = "process")]
-pub fn decode(batch: &[SolveRequestMsg]) -> Result<Vec<SolveRequest>, String> {
+pub fn decode(batch: &[SolveRequestMsg]) -> Result<Vec<SolveRequest>, DecodeError> {
     batch
         .iter()
         .map(|m| {
             if m.schema != SCHEMA_VERSION {
-                return Err(format!(
-                    "schema version {} (this solver speaks {SCHEMA_VERSION})",
-                    m.schema
-                ));
+                return Err(DecodeError::Schema { found: m.schema });
             }
             let (mixture, query) = (m.mixture_len as usize, m.query_len as usize);
             if mixture > MAX_MIXTURE || query > MAX_QUERY || m.robot > 1 {
-                return Err(format!("robot {}, mixture of {mixture}, {query} query states", m.robot));
+                return Err(DecodeError::OutOfRange {
+                    robot: m.robot,
+                    mixture,
+                    query,
+                });
             }
             let opponent = match mixture {
                 0 => Opponent::Uniform,

@@ -3,6 +3,7 @@
 use std::time::Instant;
 
 use world::Layout;
+use world::flag::{self, FlagValueError};
 
 use crate::backend::{Backend, SolveError, SolveStats};
 use crate::bellman::Model;
@@ -77,22 +78,36 @@ const MAX_MIB: u64 = 1 << 40;
 
 /// Parses a memory flag (`--memory-mib`, `--cache-mib`, `--gpu-memory-mib`):
 /// at least 1 MiB, at most 2^40.
-pub fn parse_mib(text: &str) -> Result<u64, String> {
-    match text.parse::<u64>() {
-        Ok(m) if (1..=MAX_MIB).contains(&m) => Ok(m),
-        _ => Err(format!("`{text}` is not a size in MiB from 1 to {MAX_MIB}")),
-    }
+pub fn parse_mib(text: &str) -> Result<u64, FlagValueError> {
+    flag::number(
+        text,
+        |m| (1..=MAX_MIB).contains(m),
+        format!("a size in MiB from 1 to {MAX_MIB}"),
+    )
+}
+
+/// Why a `--threads` value (or a launch file's `threads`) is refused.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ThreadsError {
+    /// Not a whole number of threads.
+    #[error(transparent)]
+    NotACount(#[from] FlagValueError),
+    /// More threads than this machine has cores.
+    #[error("{threads} threads: this machine has {cores} cores (0 = one per core)")]
+    OverCores {
+        /// The threads asked for.
+        threads: usize,
+        /// The cores there are.
+        cores: usize,
+    },
 }
 
 /// Parses `--threads`: 0 (one per core) up to the cores this machine has.
-pub fn parse_threads(text: &str) -> Result<usize, String> {
+pub fn parse_threads(text: &str) -> Result<usize, ThreadsError> {
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
-    match text.parse::<usize>() {
-        Ok(n) if n <= cores => Ok(n),
-        Ok(n) => Err(format!(
-            "{n} threads: this machine has {cores} cores (0 = one per core)"
-        )),
-        Err(_) => Err(format!("`{text}` is not a thread count (0 = one per core)")),
+    match flag::number::<usize>(text, |_| true, "a thread count (0 = one per core)")? {
+        n if n <= cores => Ok(n),
+        threads => Err(ThreadsError::OverCores { threads, cores }),
     }
 }
 
@@ -164,5 +179,32 @@ impl Backend for Box<dyn Backend> {
     }
     fn model(&self) -> &Model {
         (**self).model()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_and_thread_flags_refuse_with_their_lines() {
+        assert_eq!(parse_mib("64"), Ok(64));
+        assert_eq!(
+            parse_mib("0").unwrap_err().to_string(),
+            "`0` is not a size in MiB from 1 to 1099511627776"
+        );
+        assert_eq!(parse_threads("0"), Ok(0));
+        assert_eq!(
+            parse_threads("many").unwrap_err().to_string(),
+            "`many` is not a thread count (0 = one per core)"
+        );
+        let cores = std::thread::available_parallelism().map_or(1, usize::from);
+        assert_eq!(
+            parse_threads(&(cores + 1).to_string()).unwrap_err().to_string(),
+            format!(
+                "{} threads: this machine has {cores} cores (0 = one per core)",
+                cores + 1
+            )
+        );
     }
 }

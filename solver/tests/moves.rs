@@ -26,5 +26,13 @@ fn a_wrong_code_is_caught() {
     // A robot that could move recorded as staying.
     let k = codes.iter().position(|&c| c & 3 != 0).unwrap();
     codes[k] &= !3;
-    assert!(check(&layout, model.valid(), &codes).is_err());
+    let wrong = check(&layout, model.valid(), &codes).unwrap_err();
+    assert_eq!(
+        wrong.to_string(),
+        format!(
+            "state {}: its move code {:#010x} decodes to other successors",
+            model.valid()[k],
+            codes[k]
+        )
+    );
 }

@@ -226,20 +226,37 @@ impl EpisodeArgs {
     }
 }
 
+/// Why a text is not a level, or not the two levels `LY,LR`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum LevelError {
+    /// Not an integer.
+    #[error("`{0}` is not a level")]
+    NotALevel(String),
+    /// An integer outside `0..MAX_LEVEL`.
+    #[error("level {0} is outside 0..{max}", max = crate::scenario::MAX_LEVEL)]
+    OutOfRange(i64),
+    /// Not two comma-separated levels.
+    #[error("expected two levels LY,LR, got `{0}`")]
+    NotTwo(String),
+}
+
 /// A level 0..3.
-pub fn parse_level(text: &str) -> Result<u8, String> {
+pub fn parse_level(text: &str) -> Result<u8, LevelError> {
     let max = crate::scenario::MAX_LEVEL;
-    let n: i64 = text.trim().parse().map_err(|_| format!("`{text}` is not a level"))?;
+    let n: i64 = text
+        .trim()
+        .parse()
+        .map_err(|_| LevelError::NotALevel(text.to_string()))?;
     u8::try_from(n)
         .ok()
         .filter(|&l| l <= max)
-        .ok_or_else(|| format!("level {n} is outside 0..{max}"))
+        .ok_or(LevelError::OutOfRange(n))
 }
 
 /// `LY,LR`: yellow's and red's levels.
-pub fn parse_levels(text: &str) -> Result<[u8; 2], String> {
+pub fn parse_levels(text: &str) -> Result<[u8; 2], LevelError> {
     match text.split(',').collect::<Vec<_>>().as_slice() {
         [y, r] => Ok([parse_level(y)?, parse_level(r)?]),
-        _ => Err(format!("expected two levels LY,LR, got `{text}`")),
+        _ => Err(LevelError::NotTwo(text.to_string())),
     }
 }

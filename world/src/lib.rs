@@ -13,6 +13,7 @@ pub mod dynamics;
 pub mod end;
 pub mod entity;
 pub mod episode;
+pub mod flag;
 pub mod goal;
 pub mod input_error;
 pub mod layout;

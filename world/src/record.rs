@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -15,6 +15,115 @@ use crate::scenario::InteractionKind;
 
 /// The version of the record format, in every header.
 pub const RECORD_VERSION: u32 = 1;
+
+/// Why a record could not be read, resumed or written: the file (and line)
+/// and what is wrong, in one line.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The record file could not be read.
+    #[error("{path}: cannot read the record: {error}")]
+    Unreadable {
+        /// The record's path.
+        path: PathBuf,
+        /// What reading it said.
+        error: std::io::Error,
+    },
+    /// The record a restarted world is to go on from could not be read.
+    #[error("{path}: cannot read the record to resume: {error}")]
+    UnreadableToResume {
+        /// The record's path.
+        path: PathBuf,
+        /// What reading it said.
+        error: std::io::Error,
+    },
+    /// A record to be started afresh could not be created.
+    #[error("{path}: {error}")]
+    Create {
+        /// The record's path.
+        path: PathBuf,
+        /// What creating it said.
+        error: std::io::Error,
+    },
+    /// A line could not be written to the record.
+    #[error("{path}: cannot write the record: {error}")]
+    Write {
+        /// The record's path.
+        path: PathBuf,
+        /// What writing said.
+        error: std::io::Error,
+    },
+    /// The record to resume has another episode's header.
+    #[error("{path}:1: the record is of another episode; not resuming it")]
+    OtherEpisode {
+        /// The record's path.
+        path: PathBuf,
+    },
+    /// The record to resume could not be opened for appending.
+    #[error("{path}: cannot reopen the record: {error}")]
+    Reopen {
+        /// The record's path.
+        path: PathBuf,
+        /// What opening it said.
+        error: std::io::Error,
+    },
+    /// A line cut off mid-write could not be cut from the record.
+    #[error("{path}: cannot drop a cut-off line: {error}")]
+    DropCutLine {
+        /// The record's path.
+        path: PathBuf,
+        /// What truncating it said.
+        error: std::io::Error,
+    },
+    /// The record holds not even a whole header line.
+    #[error("{path}: no header line")]
+    NoHeader {
+        /// The record's path.
+        path: PathBuf,
+    },
+    /// A line that is not a header (line 1) or a tick.
+    #[error("{name}:{line}: not a record line: {error}")]
+    NotALine {
+        /// The record's name in errors.
+        name: String,
+        /// The 1-based line.
+        line: usize,
+        /// What parsing it said.
+        error: serde_json::Error,
+    },
+    /// A tick line out of order.
+    #[error("{name}:{line}: tick {tick} where {due} was due")]
+    OutOfOrder {
+        /// The record's name in errors.
+        name: String,
+        /// The 1-based line.
+        line: usize,
+        /// The tick the line holds.
+        tick: u32,
+        /// The tick due on that line.
+        due: usize,
+    },
+    /// A tick line after the line that ended the episode.
+    #[error("{name}:{line}: tick {tick} follows the tick the episode ended at")]
+    AfterTheEnd {
+        /// The record's name in errors.
+        name: String,
+        /// The 1-based line.
+        line: usize,
+        /// The tick the line holds.
+        tick: usize,
+    },
+    /// A line of a record to compare that is not JSON.
+    #[error("line {line}: not a record line: {error}")]
+    NotComparable {
+        /// The 1-based line.
+        line: usize,
+        /// What parsing it said.
+        error: serde_json::Error,
+    },
+    /// The parameters a launcher handed a world process are not [`Parameters`].
+    #[error("not record parameters: {0}")]
+    NotParameters(serde_json::Error),
+}
 
 /// The first line: what was run, with which parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -203,26 +312,27 @@ impl RecordWriter {
     /// returned, a line cut off mid-write is dropped, and later ticks are
     /// appended. A record that does not exist yet, or holds no whole line, is
     /// created.
-    pub fn resume(path: &Path, header: &Header) -> Result<(RecordWriter, Vec<Tick>), String> {
-        let name = path.display();
+    pub fn resume(path: &Path, header: &Header) -> Result<(RecordWriter, Vec<Tick>), RecordError> {
+        let at = || path.to_path_buf();
         let text = match std::fs::read_to_string(path) {
             Ok(text) => text,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-            Err(e) => return Err(format!("{name}: cannot read the record to resume: {e}")),
+            Err(error) => return Err(RecordError::UnreadableToResume { path: at(), error }),
         };
-        let Some(found) = WholeRecord::parse(&text, &name.to_string())? else {
-            let writer = RecordWriter::create(path, header).map_err(|e| format!("{name}: {e}"))?;
+        let Some(found) = WholeRecord::parse(&text, &path.display().to_string())? else {
+            let writer =
+                RecordWriter::create(path, header).map_err(|error| RecordError::Create { path: at(), error })?;
             return Ok((writer, Vec::new()));
         };
         if &found.header != header {
-            return Err(format!("{name}:1: the record is of another episode; not resuming it"));
+            return Err(RecordError::OtherEpisode { path: at() });
         }
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(path)
-            .map_err(|e| format!("{name}: cannot reopen the record: {e}"))?;
+            .map_err(|error| RecordError::Reopen { path: at(), error })?;
         file.set_len(found.bytes as u64)
-            .map_err(|e| format!("{name}: cannot drop a cut-off line: {e}"))?;
+            .map_err(|error| RecordError::DropCutLine { path: at(), error })?;
         Ok((
             RecordWriter {
                 out: BufWriter::new(file),
@@ -281,20 +391,28 @@ pub struct WholeRecord {
 
 impl WholeRecord {
     /// Reads the record at `path`.
-    pub fn read(path: &Path) -> Result<WholeRecord, String> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{name}: cannot read the record: {e}"))?;
-        WholeRecord::parse(&text, &name)?.ok_or_else(|| format!("{name}: no header line"))
+    pub fn read(path: &Path) -> Result<WholeRecord, RecordError> {
+        let text = std::fs::read_to_string(path).map_err(|error| RecordError::Unreadable {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        WholeRecord::parse(&text, &path.display().to_string())?.ok_or_else(|| RecordError::NoHeader {
+            path: path.to_path_buf(),
+        })
     }
 
     /// The whole lines of `text` (`None` when it has not even a whole
     /// header); `name` names it in errors, with the line.
-    pub fn parse(text: &str, name: &str) -> Result<Option<WholeRecord>, String> {
+    pub fn parse(text: &str, name: &str) -> Result<Option<WholeRecord>, RecordError> {
         let mut lines = text.split_inclusive('\n').filter(|l| l.ends_with('\n'));
         let Some(first) = lines.next() else {
             return Ok(None);
         };
-        let bad = |n: usize, e: serde_json::Error| format!("{name}:{n}: not a record line: {e}");
+        let bad = |line: usize, error: serde_json::Error| RecordError::NotALine {
+            name: name.to_string(),
+            line,
+            error,
+        };
         let header: Header = serde_json::from_str(first).map_err(|e| bad(1, e))?;
         let mut record = WholeRecord {
             header,
@@ -304,13 +422,19 @@ impl WholeRecord {
         for (k, line) in lines.enumerate() {
             let tick: Tick = serde_json::from_str(line).map_err(|e| bad(k + 2, e))?;
             if tick.tick as usize != k {
-                return Err(format!("{name}:{}: tick {} where {k} was due", k + 2, tick.tick));
+                return Err(RecordError::OutOfOrder {
+                    name: name.to_string(),
+                    line: k + 2,
+                    tick: tick.tick,
+                    due: k,
+                });
             }
             if record.ticks.last().is_some_and(|t: &Tick| t.end.is_some()) {
-                return Err(format!(
-                    "{name}:{}: tick {k} follows the tick the episode ended at",
-                    k + 2
-                ));
+                return Err(RecordError::AfterTheEnd {
+                    name: name.to_string(),
+                    line: k + 2,
+                    tick: k,
+                });
             }
             record.ticks.push(tick);
             record.bytes += line.len();
@@ -324,13 +448,13 @@ impl WholeRecord {
 /// answered from its cache) depends on timing between processes. Everything
 /// else — header, states, actions, beliefs, solves asked — is deterministic,
 /// so two runs of one episode compare equal on these.
-pub fn comparable(record: &str) -> Result<Vec<serde_json::Value>, String> {
+pub fn comparable(record: &str) -> Result<Vec<serde_json::Value>, RecordError> {
     record
         .lines()
         .enumerate()
         .map(|(n, l)| {
             let mut v: serde_json::Value =
-                serde_json::from_str(l).map_err(|e| format!("line {}: not a record line: {e}", n + 1))?;
+                serde_json::from_str(l).map_err(|error| RecordError::NotComparable { line: n + 1, error })?;
             if let Some(solves) = v.get_mut("solves").and_then(|s| s.as_array_mut()) {
                 for s in solves {
                     s.as_object_mut().map(|o| o.remove("cached"));
@@ -342,6 +466,6 @@ pub fn comparable(record: &str) -> Result<Vec<serde_json::Value>, String> {
 }
 
 /// Parses [`Parameters`] from the JSON a launcher hands a world process.
-pub fn parse_parameters(text: &str) -> Result<Parameters, String> {
-    serde_json::from_str(text).map_err(|e| format!("not record parameters: {e}"))
+pub fn parse_parameters(text: &str) -> Result<Parameters, RecordError> {
+    serde_json::from_str(text).map_err(RecordError::NotParameters)
 }

@@ -8,27 +8,79 @@ use bus_schemas::{ActionMsg, SCHEMA_VERSION, Telemetry};
 use crate::Action;
 use crate::record::Belief;
 
+/// Why the world refuses an action message: said on stderr with the robot
+/// whose service it came on, and the message dropped.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RefusedAction {
+    /// A message of another bus schema.
+    #[error("bus schema {schema} (this world speaks {})", SCHEMA_VERSION)]
+    Schema {
+        /// The schema the message carries.
+        schema: u32,
+    },
+    /// A message that names another robot than its service's.
+    #[error("it claims to be from robot {robot}")]
+    Robot {
+        /// The robot it names.
+        robot: u32,
+    },
+    /// An action number that is no action.
+    #[error("action {action} is outside 0..4")]
+    Action {
+        /// The number sent.
+        action: u32,
+    },
+    /// An action for a tick already played.
+    #[error("tick {tick} is from the past (now {now})")]
+    Past {
+        /// The message's tick.
+        tick: u32,
+        /// The tick being played.
+        now: u32,
+    },
+    /// An action for a tick not yet played, or after the episode's end.
+    #[error("tick {tick} is not the one being played ({now})")]
+    NotPlayed {
+        /// The message's tick.
+        tick: u32,
+        /// The tick being played.
+        now: u32,
+    },
+    /// A robot's second action for one tick.
+    #[error("a second action for tick {tick}")]
+    Second {
+        /// The tick being played.
+        tick: u32,
+    },
+}
+
 /// An action message for robot `robot` at `tick`, or why it is refused (the
 /// world's check of what arrives on a robot's action service).
-pub fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) -> Result<Action, String> {
+pub fn check_action(m: &ActionMsg, robot: usize, tick: u32, done: bool, have: bool) -> Result<Action, RefusedAction> {
     if m.schema != SCHEMA_VERSION {
-        return Err(format!("bus schema {} (this world speaks {SCHEMA_VERSION})", m.schema));
+        return Err(RefusedAction::Schema { schema: m.schema });
     }
     if m.robot as usize != robot {
-        return Err(format!("it claims to be from robot {}", m.robot));
+        return Err(RefusedAction::Robot { robot: m.robot });
     }
     let action = u8::try_from(m.action)
         .ok()
         .and_then(Action::from_index)
-        .ok_or_else(|| format!("action {} is outside 0..4", m.action))?;
+        .ok_or(RefusedAction::Action { action: m.action })?;
     if m.tick < tick {
-        return Err(format!("tick {} is from the past (now {tick})", m.tick));
+        return Err(RefusedAction::Past {
+            tick: m.tick,
+            now: tick,
+        });
     }
     if m.tick > tick || done {
-        return Err(format!("tick {} is not the one being played ({tick})", m.tick));
+        return Err(RefusedAction::NotPlayed {
+            tick: m.tick,
+            now: tick,
+        });
     }
     if have {
-        return Err(format!("a second action for tick {tick}"));
+        return Err(RefusedAction::Second { tick });
     }
     Ok(action)
 }

@@ -68,7 +68,10 @@ fn resume_refuses_another_episode_and_creates_a_missing_record() {
     let path = scratch("other");
     RecordWriter::create(&path, &header(5)).unwrap();
     let err = RecordWriter::resume(&path, &header(6)).err().unwrap();
-    assert!(err.contains(":1: the record is of another episode"), "{err}");
+    assert!(
+        err.to_string().contains(":1: the record is of another episode"),
+        "{err}"
+    );
     let missing = scratch("missing");
     let (_, kept) = RecordWriter::resume(&missing, &header(5)).unwrap();
     assert!(kept.is_empty());

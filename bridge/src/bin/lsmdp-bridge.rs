@@ -132,8 +132,8 @@ fn main() -> ExitCode {
             eprintln!("lsmdp-bridge: error: {why}");
             ExitCode::from(bus_schemas::process::CANNOT_GO_ON)
         }
-        Err(Failure::Error(why)) => {
-            eprintln!("lsmdp-bridge: error: {why}");
+        Err(other) => {
+            eprintln!("lsmdp-bridge: error: {other}");
             ExitCode::from(1)
         }
     }
@@ -192,7 +192,7 @@ fn read_offer(path: &std::path::Path) -> Result<Offer, Failure> {
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read the offer: {e}")))?;
     let offer: bus_schemas::offer::Offer =
         serde_json::from_str(&text).map_err(|e| bad(format!("not an offer: {e}")))?;
-    let endpoint = session::parse_endpoint(&offer.endpoint).map_err(bad)?;
+    let endpoint = session::parse_endpoint(&offer.endpoint).map_err(|e| bad(e.to_string()))?;
     let robots = offer.robot_numbers();
     Ok(Offer { endpoint, text, robots })
 }

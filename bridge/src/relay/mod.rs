@@ -55,6 +55,17 @@ struct Link<T: Payload + ZeroCopySend + std::fmt::Debug> {
     crosses: fn(&T) -> bool,
 }
 
+/// Why a frame from another host was not published on this host's bus.
+#[derive(Debug, thiserror::Error)]
+enum Refused {
+    /// Not a frame of the service's messages, or of another schema: the service, and why.
+    #[error("{0}: {1}")]
+    Frame(String, frame::FrameError),
+    /// This host's bus did not take it.
+    #[error("{0}")]
+    Bus(bus_schemas::BusError),
+}
+
 /// A carried service with its type erased: what goes out, what comes in.
 trait RelayedService {
     /// Its bus service's name.
@@ -62,7 +73,7 @@ trait RelayedService {
     /// A frame of what this host's processes published since the last call, if anything.
     fn outgoing(&self) -> Result<Option<Vec<u8>>, Failure>;
     /// Publishes a frame from another host on this host's bus.
-    fn incoming(&self, bus: &Bus, bytes: &[u8]) -> Result<(), String>;
+    fn incoming(&self, bus: &Bus, bytes: &[u8]) -> Result<(), Refused>;
     /// Hands what it published to subscribers that joined since (a robot
     /// restarted on a robot host gets the world's states so far).
     fn deliver_history(&self);
@@ -84,10 +95,10 @@ impl<T: Payload + ZeroCopySend + std::fmt::Debug> RelayedService for Link<T> {
         Ok((!items.is_empty()).then(|| frame::encode(&items, bus_schemas::announced_schema())))
     }
 
-    fn incoming(&self, bus: &Bus, bytes: &[u8]) -> Result<(), String> {
-        let items = frame::decode::<T>(bytes, MAX_HISTORY).map_err(|e| format!("{}: {e}", self.service))?;
+    fn incoming(&self, bus: &Bus, bytes: &[u8]) -> Result<(), Refused> {
+        let items = frame::decode::<T>(bytes, MAX_HISTORY).map_err(|e| Refused::Frame(self.service.clone(), e))?;
         for item in &items {
-            bus.send(&self.publisher, *item).map_err(|e| e.to_string())?;
+            bus.send(&self.publisher, *item).map_err(Refused::Bus)?;
         }
         Ok(())
     }

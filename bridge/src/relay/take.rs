@@ -32,7 +32,21 @@ enum Event {
     /// A liveliness token (an offer, a launcher's relay) appeared (true) or went.
     Token(String, bool),
     /// The answer to this host's claim of an offer of `run`: the offer's text, or why not.
-    Claimed(String, Result<String, String>),
+    Claimed(String, Result<String, ClaimRefused>),
+}
+
+/// Why a claimed offer did not come.
+#[derive(Debug, thiserror::Error)]
+enum ClaimRefused {
+    /// The launcher's relay answered with bytes that are no text.
+    #[error("an offer that is not text")]
+    NotText,
+    /// It refused, in its own words (given to another host, say).
+    #[error("{0}")]
+    Refused(String),
+    /// No answer came: the offer was withdrawn.
+    #[error("no answer (the offer was withdrawn)")]
+    Withdrawn,
 }
 
 /// A robot host's relay for one run: listens and says hello, waits for an
@@ -165,21 +179,8 @@ fn take_offer(
                 }
                 Event::Claimed(run, answer) => {
                     let Some((_, offerer)) = claiming.take() else { continue };
-                    let text = match answer {
-                        Ok(text) => text,
-                        Err(why) => {
-                            eprintln!(
-                                "lsmdp-bridge: the offer of run {run} was not given: {why}; asking again in a second"
-                            );
-                            continue;
-                        }
-                    };
-                    let token = match serde_json::from_str::<bus_schemas::offer::Offer>(&text) {
-                        Ok(offer) => offer.token,
-                        Err(why) => {
-                            eprintln!("lsmdp-bridge: refused the offer of run {run}: it is not an offer: {why}");
-                            continue;
-                        }
+                    let Some((text, token)) = given_offer(&run, answer) else {
+                        continue;
                     };
                     write_private(taken, &text)?;
                     return Ok(Some((run, offerer, token)));
@@ -202,6 +203,25 @@ fn take_offer(
         };
         claim(session, &run, &offerer, &zid, postbox)?;
         claiming = Some((run, offerer));
+    }
+}
+
+/// The offer of `run` in a claim's `answer`, and its token; `None`, said
+/// on stderr, when it was not given or is not an offer.
+fn given_offer(run: &str, answer: Result<String, ClaimRefused>) -> Option<(String, u64)> {
+    let text = match answer {
+        Ok(text) => text,
+        Err(why) => {
+            eprintln!("lsmdp-bridge: the offer of run {run} was not given: {why}; asking again in a second");
+            return None;
+        }
+    };
+    match serde_json::from_str::<bus_schemas::offer::Offer>(&text) {
+        Ok(offer) => Some((text, offer.token)),
+        Err(why) => {
+            eprintln!("lsmdp-bridge: refused the offer of run {run}: it is not an offer: {why}");
+            None
+        }
     }
 }
 
@@ -232,11 +252,12 @@ fn claim(
                     .payload()
                     .try_to_string()
                     .map(|s| s.into_owned())
-                    .map_err(|_| "an offer that is not text".to_string()),
-                Err(e) => Err(e
-                    .payload()
-                    .try_to_string()
-                    .map_or_else(|_| "a refusal".into(), |s| s.into_owned())),
+                    .map_err(|_| ClaimRefused::NotText),
+                Err(e) => Err(ClaimRefused::Refused(
+                    e.payload()
+                        .try_to_string()
+                        .map_or_else(|_| "a refusal".into(), |s| s.into_owned()),
+                )),
             };
             post.post(Event::Claimed(asked.clone(), answer));
         })
@@ -255,8 +276,8 @@ struct Unanswered {
 impl Drop for Unanswered {
     fn drop(&mut self) {
         if !self.answered.load(std::sync::atomic::Ordering::Relaxed) {
-            let why = "no answer (the offer was withdrawn)".to_string();
-            self.postbox.post(Event::Claimed(self.run.clone(), Err(why)));
+            self.postbox
+                .post(Event::Claimed(self.run.clone(), Err(ClaimRefused::Withdrawn)));
         }
     }
 }

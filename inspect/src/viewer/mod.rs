@@ -21,6 +21,37 @@ const SCRIPT: &str = include_str!("viewer.js");
 /// How long a stopping viewer lets its event streams send what is left.
 const DRAIN: Duration = Duration::from_secs(2);
 
+/// Why the viewer's server could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// Another server holds the port.
+    #[error("{bind}:{port}: the port is in use; choose another with --port")]
+    PortInUse {
+        /// The address asked for.
+        bind: String,
+        /// The port asked for.
+        port: u16,
+    },
+    /// The server could not listen there for another reason.
+    #[error("{bind}:{port}: cannot serve the viewer: {error}")]
+    Serve {
+        /// The address asked for.
+        bind: String,
+        /// The port asked for.
+        port: u16,
+        /// What the server said.
+        error: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The server listens on something that is not an IP address.
+    #[error("{bind}:{port}: not an IP address")]
+    NotIp {
+        /// The address asked for.
+        bind: String,
+        /// The port asked for.
+        port: u16,
+    },
+}
+
 /// A running viewer server; it stops when dropped.
 pub struct Viewer {
     server: Arc<tiny_http::Server>,
@@ -32,23 +63,28 @@ pub struct Viewer {
 
 impl Viewer {
     /// Serves `feed` on `bind:port` (port 0: any free one).
-    pub fn start(feed: Arc<Feed>, bind: &str, port: u16) -> Result<Viewer, String> {
+    pub fn start(feed: Arc<Feed>, bind: &str, port: u16) -> Result<Viewer, ViewerError> {
         let in_use = |e: &(dyn std::error::Error + 'static)| {
             e.downcast_ref::<std::io::Error>()
                 .is_some_and(|e| e.kind() == std::io::ErrorKind::AddrInUse)
         };
-        let server = tiny_http::Server::http((bind, port)).map_err(|e| {
-            if in_use(e.as_ref()) {
-                format!("{bind}:{port}: the port is in use; choose another with --port")
+        let bind = bind.to_string();
+        let server = tiny_http::Server::http((bind.as_str(), port)).map_err(|error| {
+            if in_use(error.as_ref()) {
+                ViewerError::PortInUse {
+                    bind: bind.clone(),
+                    port,
+                }
             } else {
-                format!("{bind}:{port}: cannot serve the viewer: {e}")
+                ViewerError::Serve {
+                    bind: bind.clone(),
+                    port,
+                    error,
+                }
             }
         })?;
         let server = Arc::new(server);
-        let address = server
-            .server_addr()
-            .to_ip()
-            .ok_or_else(|| format!("{bind}:{port}: not an IP address"))?;
+        let address = server.server_addr().to_ip().ok_or(ViewerError::NotIp { bind, port })?;
         let url = format!("http://{address}/");
         let streams = Arc::new(AtomicUsize::new(0));
         let accept = {

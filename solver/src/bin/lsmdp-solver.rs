@@ -11,7 +11,7 @@ use bus_schemas::{
 };
 use clap::Parser;
 use solver::queue::{FairQueue, Queued, Round, next_round};
-use solver::request::decode;
+use solver::request::{DecodeError, decode};
 use solver::{
     Backend, BackendChoice, BackendOptions, DeviceBudget, SolveError, SolveRequest, SolveResult, Solver, TableId,
     open_backend,
@@ -252,7 +252,7 @@ fn reply(active: ActiveSolve, answers: &[SolveResultMsg], counts: &mut Counts) {
 struct Waiting {
     active: ActiveSolve,
     /// The batch as the library's requests, or why it cannot be.
-    requests: Result<Vec<SolveRequest>, String>,
+    requests: Result<Vec<SolveRequest>, DecodeError>,
     answers: Vec<Option<SolveResultMsg>>,
     /// Whether a round's deadline has paused some of its solves.
     resumed: bool,
@@ -332,7 +332,7 @@ fn serve_round(solver: &mut Solver<Box<dyn Backend>>, round: &mut [Waiting], unt
     for (waiting, requests) in round.iter_mut().zip(pending) {
         if let Err(e) = &waiting.requests {
             eprintln!("lsmdp-solver: refused a malformed batch: {e}");
-            let refused = refusal(&SolveError::Invalid(e.clone()));
+            let refused = refusal(&SolveError::Invalid(e.to_string()));
             waiting.answers.fill(Some(refused));
             continue;
         }

@@ -1,9 +1,14 @@
 //! The GPU path, through wgpu: opening a device, and the world's dynamics
 //! written once more in WGSL (`dynamics.wgsl`), checked against
-//! `world::successor_indices` state by state. The value-iteration backend of
-//! issue 5 builds its kernels on these.
+//! `world::successor_indices` state by state. The value-iteration backend
+//! builds its kernels on these: [`WgpuBackend`] (`backend`), a group of its
+//! solves on the device (`group`), the kernels of `vi.wgsl` (`kernels`), and
+//! tables cut to fit a binding (`slices`).
 
 mod backend;
+mod group;
+mod kernels;
+mod slices;
 
 pub use backend::WgpuBackend;
 use wgpu::util::DeviceExt;

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use bus_schemas::{ActionMsg, Bus, CommandKind, FALLBACK_POLL, Pub, Role, Sub, Telemetry, WorldState, deliver_history};
 use clap::Parser;
-use world::record::{Header, Parameters, RecordWriter, Solves, Tick, parse_parameters};
+use world::record::{Header, Parameters, RecordError, RecordWriter, Solves, Tick, parse_parameters};
 use world::wire::{accepts_telemetry, belief, check_action};
 use world::{Action, EndReason, EndWatch, Episode, EpisodeArgs, TickOutcome};
 
@@ -82,19 +82,8 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
     let layout = episode.layout.clone();
     let bus = Bus::join(&args.prefix, "world")?;
     let states = bus.world_state_publisher()?;
-    let inputs = Inputs {
-        actions: [bus.action_subscriber(0)?, bus.action_subscriber(1)?],
-        telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
-        commands: bus.command_subscriber()?,
-    };
-    let header = Header::new(&episode, args.parameters.clone());
-    let (mut record, recorded) = if args.resume {
-        RecordWriter::resume(&args.out, &header)?
-    } else {
-        let writer = RecordWriter::create(&args.out, &header)
-            .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
-        (writer, Vec::new())
-    };
+    let inputs = Inputs::open(&bus)?;
+    let (mut record, recorded) = open_record(args, &Header::new(&episode, args.parameters.clone()))?;
     let _hello = bus.say_hello(Role::World, 0)?;
     if !args.no_wait && !args.resume && !wait_for_start(&bus, &inputs)? {
         return Ok(false);
@@ -130,22 +119,52 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             return Ok(false);
         };
         if let Some(p) = played.take() {
-            let solves = beliefs.map(|t| {
-                t.map_or(Solves::default(), |t| Solves {
-                    asked: t.solves_asked as usize,
-                    cached: t.solves_cached as usize,
-                })
-            });
-            let beliefs = beliefs.map(|t| t.and_then(belief));
-            let line =
-                Tick::played(p.tick, &layout, p.actions, p.defaulted, &p.outcome, beliefs, solves).ending(end.ended());
-            record
-                .tick(&line)
-                .map_err(|e| format!("{}: cannot write the record: {e}", args.out.display()))?;
+            let line = p.line(&layout, beliefs).ending(end.ended());
+            record.tick(&line).map_err(|error| RecordError::Write {
+                path: args.out.clone(),
+                error,
+            })?;
         }
         if done {
             break;
         }
+        let next = Played::advance(&mut world, &mut end, tick, actions);
+        previous = Some((next.actions.map(|a| a as u8), next.defaulted));
+        played = Some(next);
+    }
+    let why = end.ended().map_or("?", EndReason::name);
+    eprintln!("lsmdp-world: episode complete, {} ticks ({why})", end.ticks());
+    Ok(true)
+}
+
+impl Inputs {
+    /// Subscribes to both robots' actions and telemetry and to the launcher's commands.
+    fn open(bus: &Bus) -> Result<Inputs, bus_schemas::BusError> {
+        Ok(Inputs {
+            actions: [bus.action_subscriber(0)?, bus.action_subscriber(1)?],
+            telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
+            commands: bus.command_subscriber()?,
+        })
+    }
+}
+
+/// The record at `--out` with `header`: created afresh, or reopened with the
+/// ticks it holds when the world resumes.
+fn open_record(args: &Args, header: &Header) -> Result<(RecordWriter, Vec<Tick>), RecordError> {
+    if args.resume {
+        return RecordWriter::resume(&args.out, header);
+    }
+    let writer = RecordWriter::create(&args.out, header).map_err(|error| RecordError::Write {
+        path: args.out.clone(),
+        error,
+    })?;
+    Ok((writer, Vec::new()))
+}
+
+impl Played {
+    /// Plays `tick` with the robots' `actions` (a robot that gave none stays,
+    /// said on stderr) and takes the result through the end rule.
+    fn advance(world: &mut Episode, end: &mut EndWatch, tick: u32, actions: [Option<Action>; 2]) -> Played {
         let defaulted = actions.map(|a| a.is_none());
         for (r, d) in defaulted.iter().enumerate() {
             if *d {
@@ -153,19 +172,35 @@ fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
             }
         }
         let actions = actions.map(|a| a.unwrap_or(Action::Stay));
-        previous = Some((actions.map(|a| a as u8), defaulted));
         let outcome = world.advance(actions);
-        end.see(&layout, &outcome.before, &outcome.outcome.state);
-        played = Some(Played {
+        end.see(world.layout(), &outcome.before, &outcome.outcome.state);
+        Played {
             tick,
             actions,
             defaulted,
             outcome,
-        });
+        }
     }
-    let why = end.ended().map_or("?", EndReason::name);
-    eprintln!("lsmdp-world: episode complete, {} ticks ({why})", end.ticks());
-    Ok(true)
+
+    /// The record line of the tick, with the robots' telemetry after it.
+    fn line(self, layout: &world::Layout, telemetry: [Option<Telemetry>; 2]) -> Tick {
+        let solves = telemetry.map(|t| {
+            t.map_or(Solves::default(), |t| Solves {
+                asked: t.solves_asked as usize,
+                cached: t.solves_cached as usize,
+            })
+        });
+        let beliefs = telemetry.map(|t| t.and_then(belief));
+        Tick::played(
+            self.tick,
+            layout,
+            self.actions,
+            self.defaulted,
+            &self.outcome,
+            beliefs,
+            solves,
+        )
+    }
 }
 
 /// The last joint action and its defaults, and what led to the state about to be published.
@@ -311,11 +346,12 @@ fn collect(
 #[derive(Clone, Copy, Debug)]
 struct Deadlines([u64; 2]);
 
-fn parse_deadlines(text: &str) -> Result<Deadlines, String> {
+/// `MS` or `YELLOW_MS,RED_MS`, for `--deadline-ms`.
+fn parse_deadlines(text: &str) -> Result<Deadlines, Box<dyn std::error::Error + Send + Sync>> {
     let values: Result<Vec<u64>, _> = text.split(',').map(|v| v.trim().parse::<u64>()).collect();
     match values.as_deref() {
         Ok(&[both]) => Ok(Deadlines([both; 2])),
         Ok(&[yellow, red]) => Ok(Deadlines([yellow, red])),
-        _ => Err(format!("expected MS or YELLOW_MS,RED_MS, got `{text}`")),
+        _ => Err(format!("expected MS or YELLOW_MS,RED_MS, got `{text}`").into()),
     }
 }
