@@ -3,7 +3,9 @@
 //! and wakes it from [`bus_schemas::Bus::wait`], as any message on the bus
 //! would.
 
-use bus_schemas::{Bus, BusError};
+use bus_schemas::Bus;
+
+use crate::Failure;
 use crossbeam_channel::{Receiver, Sender};
 
 /// The loop's end: what has arrived.
@@ -39,7 +41,7 @@ impl<T> Postbox<T> {
 /// An inbox for the loop of the bridge on the run with `prefix`, and its
 /// postbox. A thread of its own (its own node, `bridge-wake`) rings the
 /// run's wake-up event for each delivery; it ends with the last postbox.
-pub fn inbox<T>(prefix: &str) -> Result<(Inbox<T>, Postbox<T>), BusError> {
+pub fn inbox<T>(prefix: &str) -> Result<(Inbox<T>, Postbox<T>), Failure> {
     let (events, inbox) = crossbeam_channel::unbounded();
     let (doorbell, rings) = crossbeam_channel::bounded::<()>(1);
     let prefix = prefix.to_string();
@@ -58,10 +60,10 @@ pub fn inbox<T>(prefix: &str) -> Result<(Inbox<T>, Postbox<T>), BusError> {
                 bus.wake();
             }
         })
-        .map_err(|e| BusError(format!("cannot start the bridge's waker: {e}")))?;
+        .map_err(|e| Failure::Error(format!("cannot start the bridge's waker: {e}")))?;
     joined
         .recv()
-        .map_err(|_| BusError("the bridge's waker did not start".into()))??;
+        .map_err(|_| Failure::Error("the bridge's waker did not start".into()))??;
     Ok((Inbox { events: inbox }, Postbox { events, doorbell }))
 }
 

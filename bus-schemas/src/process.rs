@@ -11,6 +11,59 @@ pub const USAGE_ERROR: u8 = 2;
 /// restart it, and ends the run with its reason.
 pub const CANNOT_GO_ON: u8 = 4;
 
+/// The error a process binary ends with, and so its exit code: exit 1, a
+/// failure, for any error `?` brings into it, or [`CANNOT_GO_ON`] where the
+/// error is made with [`ProcessError::cannot_go_on`]. It is not an `Error`
+/// itself, so that `?` takes every error into it.
+pub struct ProcessError {
+    code: u8,
+    error: Box<dyn std::error::Error>,
+}
+
+impl<E: Into<Box<dyn std::error::Error>>> From<E> for ProcessError {
+    fn from(error: E) -> ProcessError {
+        ProcessError {
+            code: 1,
+            error: error.into(),
+        }
+    }
+}
+
+impl ProcessError {
+    /// An error a restart would meet again (the solver refused a request
+    /// as too big): the launcher ends the run with it instead of restarting.
+    pub fn cannot_go_on(error: impl Into<Box<dyn std::error::Error>>) -> ProcessError {
+        ProcessError {
+            code: CANNOT_GO_ON,
+            error: error.into(),
+        }
+    }
+
+    /// Says the error as `{program}: error: {error}` on stderr, and gives
+    /// the exit code of its class.
+    pub fn exit(&self, program: &str) -> ExitCode {
+        eprintln!("{program}: error: {}", self.error);
+        ExitCode::from(self.code)
+    }
+
+    /// The exit code it ends its process with.
+    pub fn code(&self) -> u8 {
+        self.code
+    }
+}
+
+impl std::fmt::Debug for ProcessError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} (exit {})", self.error, self.code)
+    }
+}
+
+impl std::fmt::Display for ProcessError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.error.fmt(f)
+    }
+}
+
 /// Parses `A` from the process's arguments, or says why not and gives the exit code.
 pub fn parse_args<A: clap::Parser>(program: &str) -> Result<A, ExitCode> {
     A::try_parse().map_err(|err| {
@@ -32,4 +85,27 @@ pub fn parse_args<A: clap::Parser>(program: &str) -> Result<A, ExitCode> {
         eprintln!("{program}: {}", message.join(" "));
         ExitCode::from(USAGE_ERROR)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_brought_by_question_marks_are_failures_and_cannot_go_on_is_set_where_made() {
+        fn parse(text: &str) -> Result<u8, ProcessError> {
+            Ok(text.parse::<u8>()?)
+        }
+        let failure = parse("x").unwrap_err();
+        assert_eq!(failure.code(), 1);
+        assert_eq!(failure.to_string(), "invalid digit found in string");
+        let said: ProcessError = "the world sent an invalid state".into();
+        assert_eq!(said.code(), 1);
+        let refused = ProcessError::cannot_go_on("the solver refused the batch as too big");
+        assert_eq!(refused.code(), CANNOT_GO_ON);
+        assert_eq!(
+            format!("{refused:?}"),
+            "the solver refused the batch as too big (exit 4)"
+        );
+    }
 }

@@ -79,19 +79,27 @@ type SolveService =
     iceoryx2::service::port_factory::request_response::PortFactory<Ipc, [SolveRequestMsg], (), [SolveResultMsg], ()>;
 
 /// Something on the bus went wrong: which service or port, and why.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct BusError(pub String);
-
-impl fmt::Display for BusError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BusError {
+    /// iceoryx2 refused: what was being done, and iceoryx2's error as it
+    /// debug-prints (its errors are enums, most without a message).
+    #[error("{what}: {problem}")]
+    Refused {
+        /// The service, port or step.
+        what: String,
+        /// iceoryx2's error.
+        problem: String,
+    },
+    /// The run's prefix is not one.
+    #[error(transparent)]
+    Prefix(#[from] PrefixError),
 }
 
-impl std::error::Error for BusError {}
-
 pub(crate) fn fail(what: &str) -> impl Fn(&dyn fmt::Debug) -> BusError + '_ {
-    move |e| BusError(format!("{what}: {e:?}"))
+    move |e| BusError::Refused {
+        what: what.to_string(),
+        problem: format!("{e:?}"),
+    }
 }
 
 /// One process's membership of one run's bus.
@@ -183,7 +191,7 @@ pub fn parse_prefix(prefix: &str) -> Result<String, PrefixError> {
 /// The iceoryx2 configuration of the run with `prefix`: the defaults, not a
 /// config file (every process of a run must agree), under the run's prefix.
 pub(crate) fn run_config(prefix: &str) -> Result<Config, BusError> {
-    parse_prefix(prefix).map_err(|e| BusError(e.to_string()))?;
+    parse_prefix(prefix)?;
     let mut config = Config::default();
     config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
     Ok(config)

@@ -16,6 +16,7 @@ use agents::{PlannerConfig, SocialRobot, SolveService};
 use bench::loadtest_report::ClientReport;
 use bus_schemas::Bus;
 use bus_schemas::MAX_BATCH;
+use bus_schemas::process::ProcessError;
 use clap::Parser;
 use solver::backend::MAX_SWEEPS;
 use solver::{Opponent, Reward, SolveError, SolveRequest, SolveResult};
@@ -59,10 +60,7 @@ fn main() -> ExitCode {
             println!("{}", serde_json::to_string(&report).expect("a report serialises"));
             ExitCode::SUCCESS
         }
-        Err(e) => {
-            eprintln!("lsmdp-loadclient {}: error: {e}", args.client);
-            ExitCode::from(1)
-        }
+        Err(e) => e.exit(&format!("lsmdp-loadclient {}", args.client)),
     }
 }
 
@@ -103,7 +101,7 @@ impl SolveService for Timed<'_> {
     }
 }
 
-fn run(args: &Args) -> Result<ClientReport, Box<dyn std::error::Error>> {
+fn run(args: &Args) -> Result<ClientReport, ProcessError> {
     let episode = args.episode.resolve().map_err(|e| e.to_string())?;
     let bus = Bus::join(&args.prefix, &format!("loadclient-{}", args.client))?;
     let started = Instant::now();

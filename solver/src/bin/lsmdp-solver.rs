@@ -2,6 +2,7 @@
 //! request-response server on `lsmdp/solver/solve` over the library's
 //! [`Solver`]: tables stay here, cached by content hash, evicted over a budget.
 
+use bus_schemas::process::ProcessError;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -58,14 +59,11 @@ fn main() -> ExitCode {
     };
     match serve(&args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("lsmdp-solver: error: {e}");
-            ExitCode::from(1)
-        }
+        Err(e) => e.exit("lsmdp-solver"),
     }
 }
 
-fn serve(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+fn serve(args: &Args) -> Result<(), ProcessError> {
     let layout = match &args.layout {
         Some(p) => Layout::load(p)?,
         None => Layout::default_small(),
@@ -162,7 +160,7 @@ fn answer_table_reads(
     bus: &Bus,
     tables: &bus_schemas::TableServer,
     solver: &Solver<Box<dyn Backend>>,
-) -> Result<(), Box<dyn std::error::Error>> {
+) -> Result<(), ProcessError> {
     while let Some(active) = tables.receive()? {
         let id = TableId(active.payload().table);
         let (values, policy) = solver.backend().read_table(id).unwrap_or_default();
@@ -189,7 +187,7 @@ fn take_arrivals(
     server: &bus_schemas::SolveServer,
     queue: &mut FairQueue<ClientId, Waiting>,
     counts: &mut Counts,
-) -> Result<(), Box<dyn std::error::Error>> {
+) -> Result<(), ProcessError> {
     while let Some(active) = server.receive()? {
         if let Err(waiting) = queue.push(active.origin(), Waiting::new(active)) {
             // Come back in about half a round: the queue will have moved.

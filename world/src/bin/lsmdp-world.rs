@@ -9,6 +9,7 @@
 //! restores the state, and the recorded states are published again as the
 //! history robots that join later rebuild from.
 
+use bus_schemas::process::ProcessError;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -54,10 +55,7 @@ fn main() -> ExitCode {
     match run(&args) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(3),
-        Err(e) => {
-            eprintln!("lsmdp-world: error: {e}");
-            ExitCode::from(1)
-        }
+        Err(e) => e.exit("lsmdp-world"),
     }
 }
 
@@ -77,7 +75,7 @@ struct Played {
 }
 
 /// Runs the episode; false when it was stopped before the end.
-fn run(args: &Args) -> Result<bool, Box<dyn std::error::Error>> {
+fn run(args: &Args) -> Result<bool, ProcessError> {
     let episode = args.episode.resolve().map_err(|e| e.to_string())?;
     let layout = episode.layout.clone();
     let bus = Bus::join(&args.prefix, "world")?;
@@ -217,7 +215,7 @@ fn replay(
     bus: &Bus,
     states: &Pub<WorldState>,
     ticks: u32,
-) -> Result<Previous, Box<dyn std::error::Error>> {
+) -> Result<Previous, ProcessError> {
     let layout = world.layout().clone();
     let mut previous: Previous = None;
     for line in recorded {
@@ -248,7 +246,7 @@ fn replay(
 }
 
 /// Waits for the launcher's start; false on stop or a signal.
-fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, Box<dyn std::error::Error>> {
+fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, ProcessError> {
     while bus.wait(FALLBACK_POLL) {
         while let Some(c) = inputs.commands.receive()? {
             if !bus.obeys(&c) {
@@ -285,7 +283,7 @@ fn collect(
     states: &Pub<WorldState>,
     waiting: &Waiting,
     gone: &mut [bool; 2],
-) -> Result<Option<([Option<Action>; 2], [Option<Telemetry>; 2])>, Box<dyn std::error::Error>> {
+) -> Result<Option<([Option<Action>; 2], [Option<Telemetry>; 2])>, ProcessError> {
     let Waiting {
         tick,
         done,

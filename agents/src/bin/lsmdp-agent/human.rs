@@ -4,7 +4,7 @@
 //! stays, q quits: the robot then stays for the rest of the episode. Ctrl-C
 //! interrupts the whole run, as it would without the screen.
 
-use std::error::Error;
+use bus_schemas::process::ProcessError;
 use std::time::Duration;
 
 use bus_schemas::LAUNCHER_PID;
@@ -42,7 +42,7 @@ pub struct Human {
 
 impl Human {
     /// Robot `me`, driven from this terminal.
-    pub fn new(bus: &Bus, layout: &Layout, me: usize) -> Result<Human, Box<dyn Error>> {
+    pub fn new(bus: &Bus, layout: &Layout, me: usize) -> Result<Human, ProcessError> {
         let other = bus.telemetry_subscriber(1 - me)?;
         let terminal =
             ratatui::try_init().map_err(|e| format!("the human robot needs a terminal (stdin and stdout): {e}"))?;
@@ -61,14 +61,14 @@ impl Human {
     }
 
     /// Plays `action` for the tick waiting, if one is.
-    fn answer(&mut self, ports: &Ports, action: Action) -> Result<(), Box<dyn Error>> {
+    fn answer(&mut self, ports: &Ports, action: Action) -> Result<(), ProcessError> {
         if let Some(tick) = self.awaiting.take() {
             ports.act(tick, action)?;
         }
         Ok(())
     }
 
-    fn draw(&mut self) -> Result<(), Box<dyn Error>> {
+    fn draw(&mut self) -> Result<(), ProcessError> {
         let screen = Screen { human: self };
         let lines = (screen.grid(), screen.panel());
         self.terminal.draw(|frame| {
@@ -88,7 +88,7 @@ impl Drop for Human {
 }
 
 impl Driver for Human {
-    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>> {
+    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, ProcessError> {
         if msg.tick > 0 {
             ports.no_beliefs(msg.tick - 1, Telemetry::HUMAN)?;
             self.last = Some(last_actions(msg));
@@ -110,7 +110,7 @@ impl Driver for Human {
         Ok(false)
     }
 
-    fn idle(&mut self, ports: &Ports) -> Result<bool, Box<dyn Error>> {
+    fn idle(&mut self, ports: &Ports) -> Result<bool, ProcessError> {
         let mut changed = false;
         while let Some(t) = self.other.receive()? {
             self.belief = (t.has_belief != 0).then_some(*t);
@@ -154,7 +154,7 @@ impl Driver for Human {
 /// What Ctrl-C does at a terminal: interrupts the launcher that started this
 /// robot (it then stops every process, this one included); a robot started
 /// by hand just leaves.
-fn interrupt_launcher() -> Result<bool, Box<dyn Error>> {
+fn interrupt_launcher() -> Result<bool, ProcessError> {
     let Some(pid) = std::env::var_os(LAUNCHER_PID) else {
         return Ok(true);
     };

@@ -14,9 +14,9 @@ mod human;
 mod scripted;
 mod social;
 
+use bus_schemas::process::ProcessError;
 use std::cell::RefCell;
 use std::collections::VecDeque;
-use std::error::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -65,14 +65,7 @@ fn main() -> ExitCode {
     };
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("lsmdp-agent {}: error: {e}", args.robot);
-            let refused = matches!(
-                e.downcast_ref::<solver::SolveError>(),
-                Some(solver::SolveError::OutOfMemory(_) | solver::SolveError::Invalid(_))
-            );
-            ExitCode::from(if refused { bus_schemas::process::CANNOT_GO_ON } else { 1 })
-        }
+        Err(e) => e.exit(&format!("lsmdp-agent {}", args.robot)),
     }
 }
 
@@ -81,10 +74,10 @@ trait Driver {
     /// Takes in one world state (the history first, then each new tick) and,
     /// for the latest state of an unfinished episode, acts. True when the
     /// episode is over.
-    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>>;
+    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, ProcessError>;
 
     /// Runs while no state is waiting; true to leave.
-    fn idle(&mut self, _ports: &Ports) -> Result<bool, Box<dyn Error>> {
+    fn idle(&mut self, _ports: &Ports) -> Result<bool, ProcessError> {
         Ok(false)
     }
 }
@@ -114,7 +107,7 @@ const ANSWERS_KEPT: usize = 4;
 
 impl Ports<'_> {
     /// Plays `action` at `tick`.
-    fn act(&self, tick: u32, action: Action) -> Result<(), Box<dyn Error>> {
+    fn act(&self, tick: u32, action: Action) -> Result<(), ProcessError> {
         let msg = ActionMsg {
             schema: SCHEMA_VERSION,
             robot: self.me as u32,
@@ -126,7 +119,7 @@ impl Ports<'_> {
     }
 
     /// Publishes telemetry after `msg.tick`.
-    fn send_telemetry(&self, msg: Telemetry) -> Result<(), Box<dyn Error>> {
+    fn send_telemetry(&self, msg: Telemetry) -> Result<(), ProcessError> {
         self.answer(msg.tick + 1).telemetry = Some(msg);
         Ok(self.bus.send(&self.telemetry, msg)?)
     }
@@ -159,7 +152,7 @@ impl Ports<'_> {
     }
 
     /// Sends again what was sent for the state of `tick`, if it is still kept.
-    fn answer_again(&self, tick: u32) -> Result<(), Box<dyn Error>> {
+    fn answer_again(&self, tick: u32) -> Result<(), ProcessError> {
         let Some(answer) = self.answers.borrow().iter().find(|a| a.tick == tick).copied() else {
             return Ok(());
         };
@@ -174,7 +167,7 @@ impl Ports<'_> {
 
     /// Tells the world (and any viewer) that a robot of `kind`, which holds no
     /// beliefs, has taken in the joint action of `tick`.
-    fn no_beliefs(&self, tick: u32, kind: u32) -> Result<(), Box<dyn Error>> {
+    fn no_beliefs(&self, tick: u32, kind: u32) -> Result<(), ProcessError> {
         let msg = Telemetry {
             schema: SCHEMA_VERSION,
             robot: self.me as u32,
@@ -193,7 +186,7 @@ impl Ports<'_> {
     }
 }
 
-fn run(args: &Args) -> Result<(), Box<dyn Error>> {
+fn run(args: &Args) -> Result<(), ProcessError> {
     let me = usize::from(args.robot);
     let episode = args.episode.resolve().map_err(|e| e.to_string())?;
     let layout = episode.layout.clone();
@@ -235,7 +228,7 @@ fn run(args: &Args) -> Result<(), Box<dyn Error>> {
 
 /// The states of ticks `0..first` as the world sent them, rebuilt from its
 /// record, for a robot whose bus history begins at `first`.
-fn states_before(first: &WorldState, record: &std::path::Path) -> Result<Vec<WorldState>, Box<dyn Error>> {
+fn states_before(first: &WorldState, record: &std::path::Path) -> Result<Vec<WorldState>, ProcessError> {
     let ticks = world::record::WholeRecord::read(record)?.ticks;
     let wanted = first.tick as usize;
     if ticks.len() < wanted {
@@ -263,7 +256,7 @@ fn follow(
     ports: &Ports,
     driver: &mut dyn Driver,
     record: Option<&std::path::Path>,
-) -> Result<(), Box<dyn Error>> {
+) -> Result<(), ProcessError> {
     let mut joined = false;
     while bus.wait(bus_schemas::FALLBACK_POLL) {
         while let Some(c) = commands.receive()? {

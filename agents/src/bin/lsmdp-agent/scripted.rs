@@ -2,7 +2,7 @@
 //! episode's first state, played one per tick, then staying. It holds no
 //! beliefs and says so on its telemetry.
 
-use std::error::Error;
+use bus_schemas::process::ProcessError;
 use std::path::Path;
 
 use agents::Plan;
@@ -22,7 +22,7 @@ pub struct Scripted {
 
 impl Scripted {
     /// Robot `me`, playing the plan file at `path` (checked now against the layout).
-    pub fn new(layout: &Layout, me: usize, path: &Path) -> Result<Scripted, Box<dyn Error>> {
+    pub fn new(layout: &Layout, me: usize, path: &Path) -> Result<Scripted, ProcessError> {
         let plan = Plan::load(path, layout)?;
         eprintln!("lsmdp-agent {me}: scripted robot, plan {}", path.display());
         Ok(Scripted {
@@ -35,7 +35,7 @@ impl Scripted {
 }
 
 impl Driver for Scripted {
-    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>> {
+    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, ProcessError> {
         if msg.tick > 0 {
             ports.no_beliefs(msg.tick - 1, Telemetry::SCRIPTED)?;
         }

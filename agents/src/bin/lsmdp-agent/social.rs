@@ -1,6 +1,6 @@
 //! The social robot's driver: nested beliefs, plans through the shared solver.
 
-use std::error::Error;
+use bus_schemas::process::ProcessError;
 use std::time::Duration;
 
 use agents::bus_solver::BusSolver;
@@ -36,7 +36,7 @@ impl<'a> Social<'a> {
         me: usize,
         config: PlannerConfig,
         solve_timeout: Duration,
-    ) -> Result<Social<'a>, Box<dyn Error>> {
+    ) -> Result<Social<'a>, ProcessError> {
         let spec = episode.scenario.robots[me].clone();
         eprintln!(
             "lsmdp-agent {me}: social robot, level {}, goals {:?}",
@@ -64,7 +64,7 @@ impl<'a> Social<'a> {
     }
 
     /// Plans at `msg`'s state.
-    fn plan_at(&mut self, msg: &WorldState) -> Result<TickPlan, Box<dyn Error>> {
+    fn plan_at(&mut self, msg: &WorldState) -> Result<TickPlan, PlanError> {
         let index = self.layout.index(&state_of(&self.layout, msg)?);
         Ok(self.robot.plan(&mut self.solver, index)?)
     }
@@ -73,7 +73,7 @@ impl<'a> Social<'a> {
     /// `current`'s joint action: the solver lost tables (it restarted), and
     /// the same requests in the same order give the same tables again, so the
     /// beliefs are the same too.
-    fn rebuild(&mut self, current: &WorldState) -> Result<(), Box<dyn Error>> {
+    fn rebuild(&mut self, current: &WorldState) -> Result<(), PlanError> {
         self.robot = SocialRobot::new(self.robot.me(), self.spec.clone(), self.config);
         let mut after = None;
         for k in 0..self.history.len() {
@@ -87,14 +87,34 @@ impl<'a> Social<'a> {
     }
 }
 
-/// Whether a plan failed because the solver no longer holds a table it named.
-fn is_lost_table(e: &(dyn Error + 'static)) -> bool {
-    matches!(e.downcast_ref::<SolveError>(), Some(SolveError::UnknownTable(_)))
+/// Why a robot could not plan at a state.
+#[derive(Debug, thiserror::Error)]
+enum PlanError {
+    /// The world's message does not fit the layout.
+    #[error(transparent)]
+    State(#[from] agents::wire::InvalidWorldState),
+    /// The solver did not solve.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+}
+
+impl PlanError {
+    /// The robot's end: a request the solver refuses as too big or as
+    /// invalid would be refused again after a restart, so the robot cannot
+    /// go on; anything else is a failure a restart may mend.
+    fn ended(self) -> ProcessError {
+        match self {
+            PlanError::Solve(refused @ (SolveError::OutOfMemory(_) | SolveError::Invalid(_))) => {
+                ProcessError::cannot_go_on(refused)
+            }
+            other => other.into(),
+        }
+    }
 }
 
 impl Driver for Social<'_> {
     /// Observes the last joint action, then plans and, for the latest state, acts.
-    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, Box<dyn Error>> {
+    fn take(&mut self, msg: &WorldState, latest: bool, ports: &Ports) -> Result<bool, ProcessError> {
         let previous = self.planned.take();
         if let Some((tick, _)) = &previous {
             if msg.tick <= *tick {
@@ -126,16 +146,17 @@ impl Driver for Social<'_> {
         let plan = loop {
             match self.plan_at(msg) {
                 Ok(plan) => break plan,
-                Err(e) if rebuilds < MAX_REBUILDS && is_lost_table(e.as_ref()) => {
+                // The solver no longer holds a table it named.
+                Err(e @ PlanError::Solve(SolveError::UnknownTable(_))) if rebuilds < MAX_REBUILDS => {
                     rebuilds += 1;
                     eprintln!(
                         "lsmdp-agent {}: {e}: the solver lost its tables; solving the {} ticks so far again",
                         self.robot.me(),
                         self.history.len()
                     );
-                    self.rebuild(msg)?;
+                    self.rebuild(msg).map_err(PlanError::ended)?;
                 }
-                Err(e) => return Err(e),
+                Err(e) => return Err(e.ended()),
             }
         };
         self.history.push(*msg);
