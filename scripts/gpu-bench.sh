@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The GPU figures of the README, on a machine with a real GPU (meant to take
+# The GPU figures of docs/performance.md, on a machine with a real GPU (meant to take
 # under 8 minutes on one; no real GPU has run it yet): build, refuse a
 # software adapter, check that the wgpu backend computes the CPU backend's
 # tables bit for bit there, then time both backends and the scaling table on

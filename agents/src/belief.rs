@@ -1,5 +1,5 @@
 //! One node of the nested belief model: a posterior over hypotheses about one
-//! robot, its Bayesian update (DESIGN.md §6), pruning, and its marginals.
+//! robot, its Bayesian update (docs/design.md §9), pruning, and its marginals.
 
 use world::{Goal, InteractionKind};
 
@@ -8,7 +8,7 @@ use crate::hypothesis::{GOAL_PAIRS, Hypothesis};
 /// Added to every likelihood so no hypothesis is ruled out by one action.
 pub const LIKELIHOOD_FLOOR: f64 = 1e-6;
 
-/// DESIGN.md §6 on any posterior: `P(h) ∝ P(h) · (likelihood(h) + 1e-6)`.
+/// docs/design.md §9 on any posterior: `P(h) ∝ P(h) · (likelihood(h) + 1e-6)`.
 /// Belief nodes use it, and so does any observer with hypotheses of its own.
 pub fn bayes_update(probs: &mut [f64], likelihoods: impl Iterator<Item = f64>) {
     for (p, l) in probs.iter_mut().zip(likelihoods) {

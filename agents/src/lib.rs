@@ -1,5 +1,5 @@
 //! The robots' minds: the 48 hypotheses one robot holds about the other
-//! (DESIGN.md §5), the nested belief model of a level-l robot and its update
+//! (docs/design.md §4), the nested belief model of a level-l robot and its update
 //! (§6), and the social robot that turns beliefs into solve requests and an
 //! action every tick.
 

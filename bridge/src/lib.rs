@@ -24,7 +24,7 @@ pub struct Common {
     /// The fingerprint of the layout ([`world::Layout::fingerprint`]): a run
     /// and a host of different layouts refuse each other.
     pub fingerprint: u64,
-    /// A Zenoh configuration file (JSON5; TLS, see the README).
+    /// A Zenoh configuration file (JSON5; TLS, see docs/user-guide.md).
     pub zenoh_config: Option<std::path::PathBuf>,
 }
 

@@ -6,7 +6,7 @@ use zenoh::{Config, Session, Wait};
 
 /// The session of a bridge that listens on `listen` and connects to `connect`
 /// (Zenoh endpoints, such as `tcp/127.0.0.1:7447`). `config`, a Zenoh JSON5
-/// configuration file (for TLS: see the README), is read first; these
+/// configuration file (for TLS: see docs/user-guide.md), is read first; these
 /// settings go over it.
 pub fn open(listen: &[String], connect: &[String], config: Option<&std::path::Path>) -> Result<Session, SessionError> {
     let mut c = match config {

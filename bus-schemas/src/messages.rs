@@ -14,7 +14,7 @@ pub const SCHEMA_VERSION: u32 = 5;
 /// Marks a [`Hello`] as ours, whatever its version.
 pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
 
-/// The most hypotheses a mixture may combine (all 48 of DESIGN.md §5).
+/// The most hypotheses a mixture may combine (all 48 of docs/design.md §4).
 pub const MAX_MIXTURE: usize = 48;
 
 /// The most states one solve request may ask Q for.

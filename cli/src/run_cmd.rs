@@ -34,7 +34,7 @@ pub(crate) struct RunArgs {
     /// Solver hosts to use instead of a solver here, comma-separated Zenoh endpoints of `lsmdp serve solver`s (tcp/HOST:7447[,tcp/HOST2:7447]).
     #[arg(long, value_name = "ENDPOINTS", value_delimiter = ',', value_parser = bus_schemas::endpoint::parse_endpoint)]
     solver: Vec<String>,
-    /// A Zenoh configuration file (JSON5) for the bridges to the solver and robot hosts: TLS, see the README.
+    /// A Zenoh configuration file (JSON5) for the bridges to the solver and robot hosts: TLS, see docs/user-guide.md.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
     /// A robot on a robot host instead of here: ROBOT=ENDPOINT, such as 1=tcp/10.0.0.3:7448 (`lsmdp serve robot` there); repeat for both.

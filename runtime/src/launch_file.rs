@@ -31,7 +31,7 @@ pub struct LaunchFile {
     /// How long the world waits for each action, in ms.
     #[serde(default = "default_deadline")]
     pub deadline_ms: u64,
-    /// A Zenoh configuration file (JSON5: TLS, see the README) for the
+    /// A Zenoh configuration file (JSON5: TLS, see docs/user-guide.md) for the
     /// bridges to this run's solver and robot hosts.
     #[serde(default)]
     pub zenoh_config: Option<PathBuf>,

@@ -147,7 +147,7 @@ pub struct RobotHostArgs {
     /// The folder for each run's logs and the files it sends (one folder per run).
     #[arg(long, value_name = "DIR", default_value = "lsmdp-robot-host")]
     out: PathBuf,
-    /// A Zenoh configuration file (JSON5), for TLS (see the README).
+    /// A Zenoh configuration file (JSON5), for TLS (see docs/user-guide.md).
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
     /// How long a run may be gone (its launcher unreachable) before its robots here stop, in seconds.

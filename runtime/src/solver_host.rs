@@ -31,7 +31,7 @@ pub struct SolverHostArgs {
     /// auto (a real GPU if there is one, else the CPU), cpu or wgpu.
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     backend: BackendChoice,
-    /// A Zenoh configuration file (JSON5), for TLS (see the README).
+    /// A Zenoh configuration file (JSON5), for TLS (see docs/user-guide.md).
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
     /// This host's bus prefix [default: a fresh one].

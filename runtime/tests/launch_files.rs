@@ -44,7 +44,7 @@ fn every_example_loads_and_its_plans_resolve() {
         robots.sort_by_key(|r| r.0);
         kinds.push([robots[0].1, robots[1].1]);
     }
-    // One example for each mix the README names.
+    // One example for each mix the user guide names.
     for mix in [
         [Kind::Social, Kind::Social],
         [Kind::Social, Kind::Scripted],

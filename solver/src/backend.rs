@@ -77,7 +77,7 @@ impl SolveStats {
 }
 
 /// Evaluation sweeps after each plain sweep that has not converged: modified
-/// policy iteration (DESIGN.md §5 allows any method that reaches the same
+/// policy iteration (docs/design.md §7 allows any method that reaches the same
 /// fixed point and stops only on a plain sweep). A plain sweep backs up all
 /// five own actions and records the greedy one; an evaluation sweep backs up
 /// only that action, a fifth of the work, and the values still contract by

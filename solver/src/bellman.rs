@@ -1,4 +1,4 @@
-//! The Bellman backup of DESIGN.md §5, written once for every backend:
+//! The Bellman backup of docs/design.md §7, written once for every backend:
 //!
 //! `Q_i(s,a_i) = −c(a_i) + Σ_{a_j} ψ̄_j(a_j|s) Σ_{s'} T(s'|s,a_i,a_j) [R̂_i(s') + γ V_i(s')]`
 //!

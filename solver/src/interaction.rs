@@ -1,4 +1,4 @@
-//! The interaction table `X_l` (DESIGN.md §4; ICRA 2022 Table I).
+//! The interaction table `X_l` (docs/design.md §5; ICRA 2022 Table I).
 //!
 //! `ξ_ij` is robot i's interaction type toward j (`mine`), `ξ̃_ji` i's estimate
 //! of j's type toward i (`theirs`). The terms are rewards (coefficient
@@ -75,7 +75,7 @@ pub struct WeightedHypothesis {
     pub social: Reward,
 }
 
-/// The social part of robot `me`'s level-`level` reward (DESIGN.md §4):
+/// The social part of robot `me`'s level-`level` reward (docs/design.md §5):
 ///
 /// `R_Ω = Σ_{ω∈Ω} Σ_h P(h) · [g_ω ∈ G̃_h] · X_l(ξ_ω, ξ̃_h, ω, h)`
 ///

@@ -1,5 +1,5 @@
 //! The math of planning, in one place: rewards as coefficient vectors over the
-//! six base rewards (DESIGN.md §4), the interaction table `X_l` of ICRA 2022's
+//! six base rewards (docs/design.md §3), the interaction table `X_l` of ICRA 2022's
 //! Table I, and value iteration (§5) behind a [`Backend`] trait, with a
 //! multi-threaded CPU backend and a caching front, [`Solver`], that addresses
 //! solved tables by the content hash of the request that made them.

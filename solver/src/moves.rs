@@ -1,5 +1,5 @@
 //! Each valid state's dynamics in one `u32`, so a sweep reads four bytes per
-//! state instead of recomputing the world's rules (DESIGN.md §3) every time.
+//! state instead of recomputing the world's rules (docs/design.md §2) every time.
 //!
 //! A move of robot `r` by action `a` (up, down, left, right) from a state
 //! either fails (the robot stays), moves the robot alone, or moves it and

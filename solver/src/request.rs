@@ -24,7 +24,7 @@ pub enum Opponent {
     Mixture(Vec<(f32, TableId)>),
 }
 
-/// One value-iteration problem (DESIGN.md §5).
+/// One value-iteration problem (docs/design.md §7).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolveRequest {
     /// The planning robot, 0 or 1: its action is the one maximised.

@@ -1,7 +1,7 @@
 //! Rewards as linear combinations of the six base rewards `b(·, g, k)`.
 //!
 //! Every reward in the system — physical, social, nested — is such a
-//! combination (DESIGN.md §4), so a reward's state part is six numbers and the
+//! combination (docs/design.md §5), so a reward's state part is six numbers and the
 //! solvers evaluate it from the small distance tables on the fly. The action
 //! cost is kept apart: it is charged once, for the planning robot's own move.
 

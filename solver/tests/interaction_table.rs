@@ -1,4 +1,4 @@
-//! Every row of the interaction table (DESIGN.md §4), at level 1 and at
+//! Every row of the interaction table (docs/design.md §5), at level 1 and at
 //! level 2, each its own case. Inputs are distinct coefficient vectors, so a
 //! term that used the wrong input, sign or factor shows in the result.
 

@@ -8,7 +8,7 @@ use solver::reward::{BETA, GAMMA, MOVE_COST};
 use solver::{Backend, CpuBackend, Opponent, Reward, SolveRequest};
 use world::{Action, DistanceTables, Goal, Layout, State, step};
 
-/// The reference: states, and f64 Jacobi sweeps written straight from DESIGN.md §5.
+/// The reference: states, and f64 Jacobi sweeps written straight from docs/design.md §7.
 struct Reference {
     layout: Layout,
     states: Vec<State>,

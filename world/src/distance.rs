@@ -1,4 +1,4 @@
-//! Push distances and base rewards (DESIGN.md §4).
+//! Push distances and base rewards (docs/design.md §3).
 //!
 //! `D_g(p, o)` is the fewest ticks a robot alone, starting at `p`, needs to
 //! push the goal's object from `o` to a cell next to the goal's landmark:

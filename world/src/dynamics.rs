@@ -1,4 +1,4 @@
-//! One tick of the world (DESIGN.md §3): simultaneous moves, pushes and clashes.
+//! One tick of the world (docs/design.md §2): simultaneous moves, pushes and clashes.
 //!
 //! Each robot's move is first checked alone against the state at the start of
 //! the tick. If both moves are possible but clash — applied together they would

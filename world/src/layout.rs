@@ -213,7 +213,7 @@ impl Layout {
         })
     }
 
-    /// The dense index `((r0*C + r1)*C + w)*C + l` of DESIGN.md §3.
+    /// The dense index `((r0*C + r1)*C + w)*C + l` of docs/design.md §2.
     pub fn index(&self, state: &State) -> u32 {
         let c = self.cells() as u32;
         let [r0, r1] = state.robots.map(|r| u32::from(r.0));

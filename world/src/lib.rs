@@ -1,4 +1,4 @@
-//! The gridworld of DESIGN.md §3 and §4, and the single source of truth for it:
+//! The gridworld of docs/design.md §2 and §3, and the single source of truth for it:
 //! cells and layouts, the state of (robot 0, robot 1, water can, log) and its
 //! dense index, the dynamics of one tick, the three goals, the push-distance
 //! tables with their base rewards, and the scenario files that say who wants what.

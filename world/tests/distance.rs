@@ -1,4 +1,4 @@
-//! Push distances `D_g` and base rewards (DESIGN.md §4).
+//! Push distances `D_g` and base rewards (docs/design.md §3).
 
 use world::distance::{UNREACHABLE, solo_push};
 use world::{Action, Cell, DistanceTables, Goal, Layout};

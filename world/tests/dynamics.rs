@@ -1,4 +1,4 @@
-//! The rules of one tick (DESIGN.md §3): a hand-written case for every rule,
+//! The rules of one tick (docs/design.md §2): a hand-written case for every rule,
 //! and properties over random states and joint actions.
 
 use proptest::prelude::*;
@@ -259,7 +259,7 @@ proptest! {
         }
     }
 
-    /// DESIGN.md's definition, checked from the outside: two outcomes exactly
+    /// docs/design.md's definition, checked from the outside: two outcomes exactly
     /// when both moves applied together would put two entities in one cell or
     /// both push the same object.
     #[test]

@@ -42,7 +42,7 @@ use crate::{Failure, keys};
 pub struct RelayOptions {
     /// The bus on this host: the run's, or a robot host's own for this run.
     pub prefix: String,
-    /// A Zenoh configuration file (JSON5; TLS, see the README).
+    /// A Zenoh configuration file (JSON5; TLS, see docs/user-guide.md).
     pub zenoh_config: Option<PathBuf>,
 }
 

@@ -1,4 +1,4 @@
-// The world's dynamics (DESIGN.md §3) on the GPU: the same rules as
+// The world's dynamics (docs/design.md §2) on the GPU: the same rules as
 // `world::dynamics` (solo_move, clash, successor_indices), written once more
 // in WGSL and cross-checked against it on every state of the tiny world.
 //

@@ -1,4 +1,4 @@
-// Value iteration (DESIGN.md §5) on the GPU, one valid state per thread, in
+// Value iteration (docs/design.md §7) on the GPU, one valid state per thread, in
 // the CPU backend's order of operations and with its schedule (modified
 // policy iteration, `solver::backend::evaluations_between_sweeps`): Jacobi
 // sweeps over U = R̂ + γV, plain sweeps (every action; the greedy one is
