@@ -66,30 +66,86 @@ impl std::fmt::Display for ProcessError {
 
 /// Parses `A` from the process's arguments, or says why not and gives the exit code.
 pub fn parse_args<A: clap::Parser>(program: &str) -> Result<A, ExitCode> {
-    A::try_parse().map_err(|err| {
-        use clap::error::ErrorKind;
-        if matches!(
-            err.kind(),
-            ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
-        ) {
-            let _ = err.print();
-            return ExitCode::from(err.exit_code() as u8);
-        }
-        let text = err.render().to_string();
-        let message: Vec<&str> = text
-            .lines()
-            .take_while(|l| !l.starts_with("Usage:"))
-            .map(str::trim)
-            .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
-            .collect();
-        eprintln!("{program}: {}", message.join(" "));
-        ExitCode::from(USAGE_ERROR)
-    })
+    parse_from::<A, _>(std::env::args_os(), program)
+}
+
+/// [`parse_args`] of the arguments `args` (the program's name first).
+pub fn parse_from<A: clap::Parser, I: IntoIterator<Item = std::ffi::OsString>>(
+    args: I,
+    program: &str,
+) -> Result<A, ExitCode> {
+    negatives_as_values(A::command())
+        .try_get_matches_from(args)
+        .and_then(|mut matches| A::from_arg_matches_mut(&mut matches))
+        .map_err(|err| usage_error(err, program))
+}
+
+/// `command` with every flag that takes a value taking a negative number as
+/// one (`--ticks -5`), so the flag's own parser names what it takes instead
+/// of clap reading `-5` as another flag.
+fn negatives_as_values(command: clap::Command) -> clap::Command {
+    command
+        .mut_args(|arg| match arg.get_action().takes_values() {
+            true => arg.allow_negative_numbers(true),
+            false => arg,
+        })
+        .mut_subcommands(negatives_as_values)
+}
+
+/// Says a command-line error as one line, or prints help or the version, and gives the exit code.
+fn usage_error(err: clap::Error, program: &str) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(
+        err.kind(),
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        let _ = err.print();
+        return ExitCode::from(err.exit_code() as u8);
+    }
+    let text = err.render().to_string();
+    let message: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+        .collect();
+    eprintln!("{program}: {}", message.join(" "));
+    ExitCode::from(USAGE_ERROR)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[derive(clap::Parser, Debug)]
+    struct Flags {
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        ticks: u32,
+        #[arg(long, default_value_t = 0.5)]
+        tol: f64,
+    }
+
+    #[test]
+    fn a_negative_number_is_a_value_its_flag_refuses_by_name() {
+        let args = |a: &[&str]| -> Vec<std::ffi::OsString> {
+            std::iter::once("prog")
+                .chain(a.iter().copied())
+                .map(Into::into)
+                .collect()
+        };
+        let flags: Flags = parse_from(args(&["--ticks", "3", "--tol", "-1"]), "prog").unwrap();
+        assert_eq!((flags.ticks, flags.tol), (3, -1.0), "-1 taken as --tol's value");
+        let refused = parse_from::<Flags, _>(args(&["--ticks", "-5"]), "prog").unwrap_err();
+        assert_eq!(refused, ExitCode::from(USAGE_ERROR));
+        let text = negatives_as_values(<Flags as clap::CommandFactory>::command())
+            .try_get_matches_from(args(&["--ticks", "-5"]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            text.contains("'--ticks <TICKS>'") && text.contains("-5 is not in 1.."),
+            "{text}"
+        );
+    }
 
     #[test]
     fn errors_brought_by_question_marks_are_failures_and_cannot_go_on_is_set_where_made() {

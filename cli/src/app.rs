@@ -122,6 +122,33 @@ fn one_line(text: &str) -> String {
     text.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
+/// Refuses to write over the records at `paths` unless `force`: a record is
+/// never replaced by accident (as `ros2 bag record` refuses an existing
+/// output).
+pub fn refuse_to_replace(paths: &[std::path::PathBuf], force: bool) -> anyhow::Result<()> {
+    match paths.iter().find(|p| p.exists()) {
+        Some(p) if !force => Err(runtime::bad_input(format!(
+            "{}: a record is already there (pass --force to replace it, or choose another --out)",
+            p.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// The first of `STEM` + `extension`, `STEM-2` + `extension`, ... that does
+/// not exist: where a record goes when no `--out` is given, as `ros2 bag
+/// record` picks a fresh folder, so a second run never meets the first's.
+pub fn fresh_path(stem: &str, extension: &str) -> std::path::PathBuf {
+    (1u32..)
+        .map(|n| match n {
+            1 => format!("{stem}{extension}"),
+            n => format!("{stem}-{n}{extension}"),
+        })
+        .map(std::path::PathBuf::from)
+        .find(|p| !p.exists())
+        .expect("some name is free")
+}
+
 /// Parses `X,Y` into two integers (checked against a layout later).
 pub fn parse_xy(text: &str) -> Result<[i64; 2], XyFlagError> {
     let parts: Result<Vec<i64>, _> = text.split(',').map(|s| s.trim().parse::<i64>()).collect();
@@ -139,4 +166,26 @@ pub struct XyFlagError(pub String);
 /// Adds the flag's name to an error about its value.
 pub fn flag<T, E: std::fmt::Display>(name: &str, result: Result<T, E>) -> anyhow::Result<T> {
     result.map_err(runtime::bad_input).with_context(|| name.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fresh_path_skips_the_names_taken() {
+        let dir = std::env::temp_dir().join(format!("lsmdp-fresh-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stem = dir.join("lsmdp-run").display().to_string();
+        assert_eq!(fresh_path(&stem, ""), dir.join("lsmdp-run"));
+        std::fs::create_dir(dir.join("lsmdp-run")).unwrap();
+        std::fs::create_dir(dir.join("lsmdp-run-2")).unwrap();
+        assert_eq!(fresh_path(&stem, ""), dir.join("lsmdp-run-3"));
+        let play = dir.join("lsmdp-play").display().to_string();
+        std::fs::write(dir.join("lsmdp-play.jsonl"), "").unwrap();
+        assert_eq!(fresh_path(&play, ".jsonl"), dir.join("lsmdp-play-2.jsonl"));
+        assert!(refuse_to_replace(&[dir.join("lsmdp-play.jsonl")], false).is_err());
+        assert!(refuse_to_replace(&[dir.join("lsmdp-play.jsonl")], true).is_ok());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -19,9 +19,13 @@ use runtime::console::emit;
 pub(crate) struct PlayArgs {
     #[command(flatten)]
     episode: EpisodeArgs,
-    /// Where to write the JSON Lines record.
-    #[arg(long, value_name = "FILE", default_value = "lsmdp-play.jsonl")]
-    out: PathBuf,
+    /// Where to write the JSON Lines record [default: a fresh
+    /// `lsmdp-play.jsonl`, `lsmdp-play-2.jsonl`, ...].
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Replace the record already at --out (without it, an existing record is refused).
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     planner: PlannerArgs,
     #[command(flatten)]
@@ -33,15 +37,20 @@ pub(crate) struct PlayArgs {
 
 pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let episode_spec = args.episode.resolve().map_err(runtime::bad_input)?;
+    let out = match &args.out {
+        Some(file) => file.clone(),
+        None => crate::app::fresh_path("lsmdp-play", ".jsonl"),
+    };
+    crate::app::refuse_to_replace(std::slice::from_ref(&out), args.force)?;
     let (scenario, layout, ticks) = (&episode_spec.scenario, &episode_spec.layout, episode_spec.ticks);
     let config = args.planner.config(Some(&args.prune));
     let mut solver = args.planner.local_solver(layout)?;
     let mut robots = [0, 1].map(|r| SocialRobot::new(r, scenario.robots[r].clone(), config));
     let header = Header::new(&episode_spec, config.record_parameters(solver.backend().name()));
     #[cfg(feature = "view")]
-    let jsonl = args.record_format.working_copy(&args.out)?;
+    let jsonl = args.record_format.working_copy(&out)?;
     #[cfg(not(feature = "view"))]
-    let jsonl = args.out.clone();
+    let jsonl = out.clone();
     let mut record = RecordWriter::create(&jsonl, &header)
         .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
     emit(&format!(

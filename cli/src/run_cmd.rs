@@ -67,9 +67,13 @@ pub(crate) struct LaunchArgs {
 /// viewer and its record's format.
 #[derive(clap::Args)]
 struct RunOutput {
-    /// The folder for the record and every process's log.
-    #[arg(long, value_name = "DIR", default_value = "lsmdp-run")]
-    out: PathBuf,
+    /// The folder for the record and every process's log [default: a fresh
+    /// `lsmdp-run`, `lsmdp-run-2`, ...].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Replace the record already in --out (without it, an existing record is refused).
+    #[arg(long)]
+    force: bool,
     /// The run's iceoryx2 prefix, for tools that attach to it [default: a fresh one].
     #[arg(long, value_parser = bus_schemas::parse_prefix)]
     prefix: Option<String>,
@@ -168,12 +172,18 @@ fn summarize(
 
 impl RunOutput {
     fn run(self, file: &LaunchFile) -> anyhow::Result<ExitCode> {
+        let out = match &self.out {
+            Some(dir) => dir.clone(),
+            None => crate::app::fresh_path("lsmdp-run", ""),
+        };
+        let records = ["record.jsonl", "record.mcap"].map(|name| out.join(name));
+        crate::app::refuse_to_replace(&records, self.force)?;
         let prefix = self.prefix.clone().unwrap_or_else(runtime::process::fresh_prefix);
         let started = std::time::Instant::now();
-        let ending = self.supervise(file, &prefix)?;
+        let ending = self.supervise(file, &out, &prefix)?;
         match ending {
             Ending::Completed => {
-                let record = self.out.join("record.jsonl");
+                let record = out.join("record.jsonl");
                 let summary = summarize(file, &record);
                 #[cfg(feature = "view")]
                 let record = self.record_format.finish(&record)?;
@@ -196,24 +206,19 @@ impl RunOutput {
 
     /// The run, with the live viewer beside it when `--view` asks.
     #[cfg(feature = "view")]
-    fn supervise(&self, file: &LaunchFile, prefix: &str) -> anyhow::Result<Ending> {
+    fn supervise(&self, file: &LaunchFile, out: &std::path::Path, prefix: &str) -> anyhow::Result<Ending> {
         let Some((viewer, mut assembler)) = self.view.start(file, prefix)? else {
-            return supervisor::run(file, &self.out, Some(prefix), &mut ());
+            return supervisor::run(file, out, Some(prefix), &mut ());
         };
         emit(&format!("lsmdp run: live viewer at {}\n", viewer.url()))?;
-        let ending = supervisor::run(
-            file,
-            &self.out,
-            Some(prefix),
-            &mut crate::view_cmd::LiveWatch(&mut assembler),
-        );
+        let ending = supervisor::run(file, out, Some(prefix), &mut crate::view_cmd::LiveWatch(&mut assembler));
         assembler.end();
         drop(viewer);
         ending
     }
 
     #[cfg(not(feature = "view"))]
-    fn supervise(&self, file: &LaunchFile, prefix: &str) -> anyhow::Result<Ending> {
-        supervisor::run(file, &self.out, Some(prefix), &mut ())
+    fn supervise(&self, file: &LaunchFile, out: &std::path::Path, prefix: &str) -> anyhow::Result<Ending> {
+        supervisor::run(file, out, Some(prefix), &mut ())
     }
 }

@@ -162,6 +162,16 @@ fn run_refuses_bad_values_before_anything_starts() {
     rejected_with(&["run", "--deadline-ms", "0", "--out", dir], "--deadline-ms");
     rejected_with(&["run", "--max-sweeps", "4294967295", "--out", dir], "from 1 to 10000");
     rejected_with(&["run", "--threads", "100000", "--out", dir], "this machine has");
+    // A negative number is the flag's value, refused by the flag's own rule.
+    rejected_with(
+        &["run", "--ticks", "-5", "--out", dir],
+        "'--ticks <T>': -5 is not in 1..",
+    );
+    rejected_with(
+        &["run", "--seed", "-1", "--out", dir],
+        "`-1` is not a seed (a whole number from 0",
+    );
+    rejected_with(&["run", "--tol", "-1", "--out", dir], "`-1` is not a tolerance");
     assert!(!out.exists(), "a refused run made its folder");
 }
 
@@ -178,4 +188,43 @@ fn each_error_class_exits_with_its_code() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert_eq!(err.lines().count(), 1, "not one line: {err}");
     assert!(err.contains("no solver is serving on bus prefix"), "{err}");
+}
+
+/// A record is never replaced by accident: a record already at `--out` is
+/// refused with one line (exit 2) and left as it was; `--force` replaces it.
+#[test]
+fn an_existing_record_is_refused_unless_forced() {
+    let read = |p: &std::path::Path| std::fs::read_to_string(p).unwrap();
+    let play = temp("kept-play.jsonl");
+    std::fs::write(&play, "kept\n").unwrap();
+    let path = play.to_str().unwrap();
+    let tiny = ["--layout", "scenarios/layouts/tiny.toml", "--ticks", "2"];
+    let play_args = |extra: &'static str| {
+        let mut args = vec!["play", "--out", path];
+        args.extend(tiny);
+        args.extend(extra.split_whitespace());
+        args
+    };
+    rejected_with(
+        &play_args(""),
+        "kept-play.jsonl: a record is already there (pass --force",
+    );
+    assert_eq!(read(&play), "kept\n");
+    stdout(&play_args("--force"));
+    assert!(read(&play).starts_with('{'), "--force replaced it with a record");
+
+    let run = temp("kept-run");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("record.mcap"), "kept\n").unwrap();
+    let dir = run.to_str().unwrap();
+    rejected_with(
+        &["run", "--out", dir, "--layout", "scenarios/layouts/tiny.toml"],
+        "record.mcap: a record is already there",
+    );
+    rejected_with(
+        &["launch", "examples/default.toml", "--out", dir],
+        "a record is already there",
+    );
+    assert_eq!(read(&run.join("record.mcap")), "kept\n");
+    assert!(!run.join("yellow.log").exists(), "a refused run started its processes");
 }

@@ -77,7 +77,9 @@ pub fn lsmdp(args: &[&str]) -> Output {
 /// Runs `lsmdp play` with `args` and returns its record.
 pub fn play_record(dir: &Path, name: &str, args: &[&str]) -> String {
     let out = dir.join(name);
-    let mut all = vec!["play", "--out", out.to_str().unwrap()];
+    // Tests of run after run compare each against play again: `--force`
+    // replaces play's earlier record.
+    let mut all = vec!["play", "--force", "--out", out.to_str().unwrap()];
     all.extend_from_slice(args);
     let o = lsmdp(&all);
     assert!(

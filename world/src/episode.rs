@@ -93,7 +93,7 @@ pub struct EpisodeArgs {
     #[cfg_attr(feature = "cli", arg(long, value_name = "T", value_parser = clap::value_parser!(u32).range(1..)))]
     pub ticks: Option<u32>,
     /// The seed of the world's clash draws.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = DEFAULT_SEED))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = DEFAULT_SEED, value_parser = parse_seed))]
     #[serde(default = "default_seed")]
     pub seed: u64,
     /// End the episode once the state has not changed for K ticks, 0 for never (it also ends once every goal of both robots was achieved) [default: 5].
@@ -251,6 +251,11 @@ pub fn parse_level(text: &str) -> Result<u8, LevelError> {
         .ok()
         .filter(|&l| l <= max)
         .ok_or(LevelError::OutOfRange(n))
+}
+
+/// A clash-draw seed, 0 to 2^64 − 1 (the `--seed` flag's parser).
+pub fn parse_seed(text: &str) -> Result<u64, crate::flag::FlagValueError> {
+    crate::flag::number(text, |_| true, "a seed (a whole number from 0 to 2^64 - 1)")
 }
 
 /// `LY,LR`: yellow's and red's levels.
