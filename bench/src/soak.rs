@@ -81,7 +81,17 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
     args.episode.levels.get_or_insert([1, 0]);
     args.episode.ticks.get_or_insert(20);
     // Bad episode flags are refused before anything starts.
-    args.episode.resolve().map_err(runtime::bad_input)?;
+    let episode = args.episode.resolve().map_err(runtime::bad_input)?;
+    emit(&format!(
+        "lsmdp soak: {} episodes of {} on {}, levels {},{}, at most {} ticks, one process killed in each; records and logs in {}\n",
+        args.episodes,
+        episode.scenario.name,
+        episode.layout_origin,
+        episode.scenario.robots[0].level,
+        episode.scenario.robots[1].level,
+        episode.ticks,
+        args.out.display()
+    ))?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let exe = std::env::current_exe()?;
     let reference = undisturbed(&exe, &args)?;

@@ -21,23 +21,46 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
     if args.prefixes.is_empty() {
         let removed = Bus::reclaim_dead_runs();
         emit(&format!(
-            "lsmdp clean: removed {removed} files of runs whose launcher is gone\n"
+            "lsmdp clean: removed {} of runs whose launcher is gone\n",
+            count(removed, "file")
         ))?;
         return Ok(ExitCode::SUCCESS);
     }
-    for prefix in &args.prefixes {
-        // Counted from what was there: joining the bus to look makes files of its own.
-        let before = bus_schemas::run_files(prefix);
+    // Counted from what was there: joining the bus to look makes files of its own.
+    let found: Vec<_> = args.prefixes.iter().map(|p| bus_schemas::run_files(p)).collect();
+    if let Some(i) = found.iter().position(Vec::is_empty) {
+        return Err(runtime::bad_input(format!(
+            "no run has files under bus prefix {} (`lsmdp runs` lists the live runs)",
+            args.prefixes[i]
+        )));
+    }
+    for (prefix, before) in args.prefixes.iter().zip(found) {
         let bus = Bus::join(prefix, "clean")?;
         bus.cleanup_dead_nodes();
         let others = bus.live_nodes().len().saturating_sub(1);
         drop(bus);
         if others > 0 {
-            return Err(Failed(format!("run {prefix} has {others} live processes; not cleaning it")).into());
+            return Err(Failed(format!(
+                "run {prefix} has {}; not cleaning it",
+                count(others, "live process")
+            ))
+            .into());
         }
         Bus::remove_dead_run(prefix);
         let removed = before.iter().filter(|f| !f.exists()).count();
-        emit(&format!("lsmdp clean: removed {removed} files of run {prefix}\n"))?;
+        emit(&format!(
+            "lsmdp clean: removed {} of run {prefix}\n",
+            count(removed, "file")
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `n` `thing`s, in English: "1 file", "3 files", "2 live processes".
+fn count(n: usize, thing: &str) -> String {
+    match (n, thing.ends_with('s')) {
+        (1, _) => format!("1 {thing}"),
+        (_, true) => format!("{n} {thing}es"),
+        (_, false) => format!("{n} {thing}s"),
+    }
 }

@@ -228,3 +228,12 @@ fn an_existing_record_is_refused_unless_forced() {
     assert_eq!(read(&run.join("record.mcap")), "kept\n");
     assert!(!run.join("yellow.log").exists(), "a refused run started its processes");
 }
+
+#[test]
+fn cleaning_a_run_that_left_nothing_says_so() {
+    let prefix = format!("lsmdp_no_run_{}", std::process::id());
+    rejected_with(
+        &["clean", &prefix],
+        &format!("no run has files under bus prefix {prefix}"),
+    );
+}

@@ -171,6 +171,12 @@ fn soak_kills_a_process_per_episode_and_reports_recovery() {
         printed.contains("soak: 4 of 4 episodes completed with the undisturbed record"),
         "{printed}"
     );
+    // It says which episode it plays: its own defaults, the flags over them.
+    assert!(
+        printed.starts_with("lsmdp soak: 4 episodes of paper scenario 77 on tiny, levels 1,0")
+            && printed.contains("at most 16 ticks, one process killed in each"),
+        "{printed}"
+    );
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
     let runs = v["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 4);
