@@ -161,6 +161,14 @@ impl SocialRobot {
         self.spec.level
     }
 
+    /// The solve requests its next [`SocialRobot::plan`] makes: one per
+    /// hypothesis held in each node, and its own. Before the first tick every
+    /// node holds all 48, so this is what the first tick solves cold (the
+    /// launcher's progress bar counts towards it).
+    pub fn solves_next_plan(&self) -> usize {
+        self.nodes.iter().map(|n| n.belief.hypotheses().len()).sum::<usize>() + 1
+    }
+
     /// Its belief about the other robot (`N_l`), if its level is at least 1.
     pub fn belief(&self) -> Option<&BeliefNode> {
         self.nodes.last().map(|n| &n.belief)

@@ -41,6 +41,32 @@ fn social_episode(levels: [u8; 2], ticks: usize) -> Vec<[Option<Marginals>; 2]> 
     history
 }
 
+#[test]
+fn the_solves_a_robot_expects_are_the_solves_its_plan_makes() {
+    let layout = tiny();
+    let scenario = paper_scenario(77).unwrap();
+    let mut solver = solver(&layout);
+    let mut episode = Episode::new(&layout, 1);
+    let mut robots = [2u8, 1].map(|level| {
+        let spec = RobotSpec {
+            level,
+            ..scenario.robots[usize::from(level == 1)].clone()
+        };
+        SocialRobot::new(usize::from(level == 1), spec, PlannerConfig::default())
+    });
+    // Before the first tick every node holds all 48 hypotheses.
+    assert_eq!(robots.each_ref().map(SocialRobot::solves_next_plan), [97, 49]);
+    for _ in 0..3 {
+        let index = layout.index(&episode.state());
+        let expected = robots.each_ref().map(SocialRobot::solves_next_plan);
+        let plans = robots.each_mut().map(|r| r.plan(&mut solver, index).unwrap());
+        assert_eq!(plans.each_ref().map(|p| p.solves), expected);
+        let actions = plans.map(|p| p.action);
+        episode.advance(actions);
+        robots.iter_mut().for_each(|r| r.observe(actions, [false; 2]));
+    }
+}
+
 fn spread(row: &[f64; 6]) -> f64 {
     let max = row.iter().copied().fold(f64::MIN, f64::max);
     let min = row.iter().copied().fold(f64::MAX, f64::min);

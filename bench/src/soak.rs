@@ -15,8 +15,14 @@ use world::EpisodeArgs;
 use runtime::Failed;
 use runtime::console::emit;
 
-/// `lsmdp soak` flags.
+/// `lsmdp soak` flags. The episode's flags are `lsmdp run`'s, with the
+/// soak's own defaults in their help (see [`run`]).
 #[derive(clap::Args)]
+#[command(
+    mut_arg("layout", |a| a.help("The layout file or built-in name [default: the built-in tiny world]")),
+    mut_arg("levels", |a| a.help("Reasoning levels of yellow and red, each 0..3 [default: 1,0]")),
+    mut_arg("ticks", |a| a.help("Ticks to run at most (the end rule may end the episode sooner) [default: 20]")),
+)]
 pub struct SoakArgs {
     /// Episodes to run, one process killed in each.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
@@ -82,9 +88,10 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
     args.episode.ticks.get_or_insert(20);
     // Bad episode flags are refused before anything starts.
     let episode = args.episode.resolve().map_err(runtime::bad_input)?;
+    runtime::console::output_folder(&args.out)?;
     emit(&format!(
-        "lsmdp soak: {} episodes of {} on {}, levels {},{}, at most {} ticks, one process killed in each; records and logs in {}\n",
-        args.episodes,
+        "lsmdp soak: {} of {} on {}, levels {},{}, at most {} ticks, one process killed in each; records and logs in {}\n",
+        runtime::console::counted(args.episodes as usize, "episode"),
         episode.scenario.name,
         episode.layout_origin,
         episode.scenario.robots[0].level,
@@ -92,7 +99,6 @@ pub fn run(mut args: SoakArgs) -> anyhow::Result<ExitCode> {
         episode.ticks,
         args.out.display()
     ))?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let exe = std::env::current_exe()?;
     let reference = undisturbed(&exe, &args)?;
     let kill_seed = args.kill_seed.unwrap_or_else(|| {

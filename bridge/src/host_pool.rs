@@ -28,21 +28,13 @@ pub(crate) enum HostRefusal {
         /// This build's.
         ours: u32,
     },
-    /// It serves another layout.
-    #[error("it serves another layout (fingerprint {theirs:016x}, this run's is {ours:016x})")]
-    Layout {
-        /// Its layout's fingerprint.
-        theirs: u64,
-        /// This run's.
-        ours: u64,
-    },
 }
 
 /// The usable hosts and each robot's host: a robot keeps its host until the
 /// host goes or fails it, and a new robot goes to the least busy host.
 pub(crate) struct HostPool {
-    /// The bus schema and layout fingerprint a host must have.
-    wanted: (u32, u64),
+    /// The bus schema a host must speak.
+    schema: u32,
     hosts: HashMap<String, Host>,
     /// Each robot's host, by its Zenoh id.
     assigned: HashMap<u128, String>,
@@ -50,10 +42,10 @@ pub(crate) struct HostPool {
 }
 
 impl HostPool {
-    /// No hosts yet, for a run of bus `schema` on a layout of `fingerprint`.
-    pub fn new(schema: u32, fingerprint: u64) -> HostPool {
+    /// No hosts yet, for a run of bus `schema`.
+    pub fn new(schema: u32) -> HostPool {
         HostPool {
-            wanted: (schema, fingerprint),
+            schema,
             hosts: HashMap::new(),
             assigned: HashMap::new(),
             found: 0,
@@ -70,22 +62,21 @@ impl HostPool {
         self.hosts.get_mut(zid)
     }
 
-    /// Takes a host that announced itself: `Ok(true)` when it is new,
-    /// `Ok(false)` when it announced itself again (it keeps its robots).
-    pub fn join(&mut self, token: HostToken) -> Result<bool, HostRefusal> {
-        let (schema, fingerprint) = self.wanted;
-        if token.schema != schema {
-            return Err(HostRefusal::Schema {
+    /// Whether a host that announced itself may be asked to serve this run.
+    pub fn admits(&self, token: &HostToken) -> Result<(), HostRefusal> {
+        match token.schema == self.schema {
+            true => Ok(()),
+            false => Err(HostRefusal::Schema {
                 theirs: token.schema,
-                ours: schema,
-            });
+                ours: self.schema,
+            }),
         }
-        if token.fingerprint != fingerprint {
-            return Err(HostRefusal::Layout {
-                theirs: token.fingerprint,
-                ours: fingerprint,
-            });
-        }
+    }
+
+    /// Takes a host that serves this run now (its opening answered ready):
+    /// `Ok(true)` when it is new, `Ok(false)` when it was known (it keeps its robots).
+    pub fn join(&mut self, token: HostToken) -> Result<bool, HostRefusal> {
+        self.admits(&token)?;
         if self.hosts.contains_key(&token.zid) {
             return Ok(false);
         }
@@ -145,19 +136,18 @@ impl HostPool {
 mod tests {
     use super::*;
 
-    fn token(zid: &str, schema: u32, fingerprint: u64) -> HostToken {
+    fn token(zid: &str, schema: u32) -> HostToken {
         HostToken {
             zid: zid.into(),
             schema,
-            fingerprint,
             name: format!("host-{zid}"),
         }
     }
 
     fn pool(zids: &[&str]) -> HostPool {
-        let mut pool = HostPool::new(5, 0xab);
+        let mut pool = HostPool::new(5);
         for zid in zids {
-            assert_eq!(pool.join(token(zid, 5, 0xab)), Ok(true));
+            assert_eq!(pool.join(token(zid, 5)), Ok(true));
         }
         pool
     }
@@ -167,19 +157,17 @@ mod tests {
     }
 
     #[test]
-    fn hosts_of_another_schema_or_layout_are_refused_and_a_known_one_is_kept() {
+    fn hosts_of_another_schema_are_refused_and_a_known_one_is_kept() {
         let mut pool = pool(&["a"]);
+        let old = pool.join(token("b", 4)).unwrap_err();
+        assert_eq!(old, HostRefusal::Schema { theirs: 4, ours: 5 });
         assert_eq!(
-            pool.join(token("b", 4, 0xab)),
-            Err(HostRefusal::Schema { theirs: 4, ours: 5 })
+            old.to_string(),
+            "it speaks bus schema version 4, this build speaks version 5"
         );
-        let layout = pool.join(token("c", 5, 0xcd)).unwrap_err();
-        assert_eq!(
-            layout.to_string(),
-            "it serves another layout (fingerprint 00000000000000cd, this run's is 00000000000000ab)"
-        );
+        assert_eq!(pool.admits(&token("c", 5)), Ok(()));
         assert_eq!(host_of(&mut pool, 1, None).as_deref(), Some("a"));
-        assert_eq!(pool.join(token("a", 5, 0xab)), Ok(false), "announced again");
+        assert_eq!(pool.join(token("a", 5)), Ok(false), "announced again");
         assert_eq!(pool.get_mut("a").unwrap().clients, 1, "it keeps its robot");
         assert!(pool.get_mut("b").is_none() && pool.get_mut("c").is_none());
     }

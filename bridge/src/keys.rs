@@ -1,17 +1,19 @@
 //! The Zenoh key expressions of lsmdp, in one place. A solver host's keys
-//! are under `lsmdp/solver/<its zenoh id>`, a robot host's token under
+//! are under `lsmdp/solver/<its zenoh id>` (a batch's key names the layout
+//! its run opened there, the run and the robot), a robot host's token under
 //! `lsmdp/robothost/<its zenoh id>`, and a run's keys (its relayed topics,
 //! offers, claims) under `lsmdp/run/<its prefix>`: two runs on one Zenoh
 //! network never meet, and a query reaches the one host it names.
 
-/// A solver host's liveliness token: its schema version, the fingerprint of
-/// the layout it serves ([`world::Layout::fingerprint`]), and its name.
-pub fn host_token(zid: &str, schema: u32, fingerprint: u64, name: &str) -> String {
-    format!("lsmdp/host/{zid}/{schema}/{fingerprint:016x}/{}", key_chunk(name))
+/// A solver host's liveliness token: its schema version and its name. A
+/// host serves runs of any layout (each run opens its layout there: [`open`]).
+pub fn host_token(zid: &str, schema: u32, name: &str) -> String {
+    format!("lsmdp/host/{zid}/{schema}/{}", key_chunk(name))
 }
 
-/// Every solver host's token.
-pub const ALL_HOSTS: &str = "lsmdp/host/*/*/*/*";
+/// Every solver host's token, of any schema (the chunks after the schema are
+/// this schema's: a host of another is still seen, and refused by version).
+pub const ALL_HOSTS: &str = "lsmdp/host/*/*/**";
 
 /// A solver host, as its token announces it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -20,9 +22,7 @@ pub struct HostToken {
     pub zid: String,
     /// Its bus schema version.
     pub schema: u32,
-    /// Its layout's fingerprint.
-    pub fingerprint: u64,
-    /// Its name (`--name`, by default the machine's).
+    /// Its name (`--name`, by default the machine's): the token's last chunk.
     pub name: String,
 }
 
@@ -30,11 +30,13 @@ impl HostToken {
     /// The token of a key from [`ALL_HOSTS`], if it is one.
     pub fn parse(key: &str) -> Option<HostToken> {
         let rest = key.strip_prefix("lsmdp/host/")?;
-        let [zid, schema, fingerprint, name] = rest.split('/').collect::<Vec<_>>().try_into().ok()?;
+        let (zid, rest) = rest.split_once('/')?;
+        let (schema, rest) = rest.split_once('/')?;
+        let schema = schema.parse().ok()?;
+        let name = rest.rsplit('/').next()?;
         Some(HostToken {
             zid: zid.to_string(),
-            schema: schema.parse().ok()?,
-            fingerprint: u64::from_str_radix(fingerprint, 16).ok()?,
+            schema,
             name: name.to_string(),
         })
     }
@@ -45,36 +47,78 @@ impl HostToken {
     }
 }
 
-/// The key a run's batches for `client` go to at the host `zid`.
-pub fn solve(zid: &str, run: &str, client: u128) -> String {
-    format!("lsmdp/solver/{zid}/solve/{run}/{client:032x}")
+/// Where the bridge `bridge` of `run` opens its layout at the host `zid`
+/// (the query ships the layout; the host answers once its solver for that
+/// layout is up, or refuses).
+pub fn open(zid: &str, run: &str, bridge: &str) -> String {
+    format!("lsmdp/solver/{zid}/open/{run}/{bridge}")
 }
 
-/// What the host `zid` answers: batches from any run, any client.
+/// What the host `zid` answers: openings from any run's bridge.
+pub fn open_queries(zid: &str) -> String {
+    format!("lsmdp/solver/{zid}/open/*/*")
+}
+
+/// The run and bridge of a key from [`open_queries`].
+pub fn parse_open(key: &str) -> Option<(String, String)> {
+    let mut chunks = key.rsplit('/');
+    let bridge = chunks.next()?;
+    let run = chunks.next()?;
+    bus_schemas::parse_prefix(run).ok()?;
+    Some((run.to_string(), bridge.to_string()))
+}
+
+/// The key a run's batches for `client` on the layout `fingerprint` go to at the host `zid`.
+pub fn solve(zid: &str, fingerprint: u64, run: &str, client: u128) -> String {
+    format!("lsmdp/solver/{zid}/solve/{fingerprint:016x}/{run}/{client:032x}")
+}
+
+/// What the host `zid` answers: batches from any run, any client, any layout.
 pub fn solve_queries(zid: &str) -> String {
-    format!("lsmdp/solver/{zid}/solve/*/*")
+    format!("lsmdp/solver/{zid}/solve/*/*/*")
 }
 
-/// The run and client of a key from [`solve_queries`].
-pub fn parse_solve(key: &str) -> Option<(String, u128)> {
+/// A batch's address, as its key from [`solve_queries`] names it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SolveKey {
+    /// The fingerprint of the layout its run opened.
+    pub fingerprint: u64,
+    /// The run's prefix.
+    pub run: String,
+    /// The robot's client on the run's bus.
+    pub client: u128,
+}
+
+/// The layout, run and client of a key from [`solve_queries`].
+pub fn parse_solve(key: &str) -> Option<SolveKey> {
     let mut chunks = key.rsplit('/');
     let client = u128::from_str_radix(chunks.next()?, 16).ok()?;
     let run = chunks.next()?;
     bus_schemas::parse_prefix(run).ok()?;
-    Some((run.to_string(), client))
+    let fingerprint = u64::from_str_radix(chunks.next()?, 16).ok()?;
+    Some(SolveKey {
+        fingerprint,
+        run: run.to_string(),
+        client,
+    })
 }
 
-/// Where the host `zid` puts its solver's counters after every round.
-pub fn host_stats(zid: &str) -> String {
-    format!("lsmdp/solver/{zid}/stats")
+/// Where the host `zid` puts the counters of its solver for the layout
+/// `fingerprint` after every round.
+pub fn host_stats(zid: &str, fingerprint: u64) -> String {
+    format!("lsmdp/solver/{zid}/stats/{fingerprint:016x}")
 }
 
-/// Every host's counters.
-pub const ALL_HOST_STATS: &str = "lsmdp/solver/*/stats";
+/// Every host's counters for the layout `fingerprint`.
+pub fn layout_stats(fingerprint: u64) -> String {
+    format!("lsmdp/solver/*/stats/{fingerprint:016x}")
+}
 
-/// The Zenoh id of the host whose counters came on `key` (from [`ALL_HOST_STATS`]).
+/// The Zenoh id of the host whose counters came on `key` (from [`layout_stats`]).
 pub fn host_of_stats(key: &str) -> Option<&str> {
-    key.strip_prefix("lsmdp/solver/")?.strip_suffix("/stats")
+    key.strip_prefix("lsmdp/solver/")?
+        .split_once("/stats/")
+        .map(|(zid, _)| zid)
 }
 
 /// A run's bridge's liveliness token, with its schema version: solver hosts
@@ -203,21 +247,30 @@ mod tests {
 
     #[test]
     fn keys_read_back_as_they_were_made() {
-        let token = host_token("1f2e", 4, 0xabc, "gpu 1/a*");
-        assert_eq!(token, "lsmdp/host/1f2e/4/0000000000000abc/gpu_1_a_");
+        let token = host_token("1f2e", 4, "gpu 1/a*");
+        assert_eq!(token, "lsmdp/host/1f2e/4/gpu_1_a_");
         let parsed = HostToken::parse(&token).unwrap();
         assert_eq!(
-            (parsed.zid.as_str(), parsed.schema, parsed.fingerprint),
-            ("1f2e", 4, 0xabc)
+            (parsed.zid.as_str(), parsed.schema, parsed.name.as_str()),
+            ("1f2e", 4, "gpu_1_a_")
         );
-        assert_eq!(parse_solve(&solve("1f2e", "run_1", 77)), Some(("run_1".into(), 77)));
-        assert_eq!(parse_solve("lsmdp/solver/1f2e/solve/bad.prefix/4d"), None);
+        // A host of an older schema (its token had the layout's fingerprint) is still read, for its version.
+        let older = HostToken::parse("lsmdp/host/1f2e/3/0000000000000abc/gpu").unwrap();
+        assert_eq!((older.schema, older.name.as_str()), (3, "gpu"));
+        let key = parse_solve(&solve("1f2e", 0xabc, "run_1", 77)).unwrap();
+        assert_eq!((key.fingerprint, key.run.as_str(), key.client), (0xabc, "run_1", 77));
+        assert_eq!(parse_solve("lsmdp/solver/1f2e/solve/0abc/bad.prefix/4d"), None);
+        assert_eq!(parse_solve("lsmdp/solver/1f2e/solve/zz/run_1/4d"), None);
+        assert_eq!(
+            parse_open(&open("1f2e", "run_1", "9a")),
+            Some(("run_1".into(), "9a".into()))
+        );
         assert_eq!(
             parse_run_bridge(&run_bridge_token("run_1", "9a", 3)),
             Some(("run_1".into(), "9a".into(), 3))
         );
-        assert_eq!(HostToken::parse("lsmdp/host/1f2e/x/00/n"), None);
-        assert_eq!(host_of_stats(&host_stats("1f2e")), Some("1f2e"));
+        assert_eq!(HostToken::parse("lsmdp/host/1f2e/x/n"), None);
+        assert_eq!(host_of_stats(&host_stats("1f2e", 0xabc)), Some("1f2e"));
         assert_eq!(
             topic_service("run_1", &run_topic("run_1", "lsmdp/world/state")),
             Some("lsmdp/world/state")

@@ -1,10 +1,11 @@
 //! The bus between hosts. iceoryx2 joins the processes of one host; this
 //! crate joins hosts over Zenoh, the transport of dora-rs and ROS 2's
 //! rmw_zenoh. A solver host (`lsmdp serve solver`) answers batches from any
-//! run on the network (`solver_host`); a run whose solvers are remote
-//! (`lsmdp run --solver`) has a bridge in the solver's place, which sends
-//! each robot's batches to one host and moves them when a host goes
-//! (`remote_solver`). A run whose robots are on robot hosts (`lsmdp serve
+//! run on the network, of any layout, with a solver of that layout
+//! (`solver_host`); a run whose solvers are remote (`lsmdp run --solver`)
+//! has a bridge in the solver's place, which opens its layout at each host
+//! (`opening`), sends each robot's batches to one host and moves them when
+//! a host goes (`remote_solver`). A run whose robots are on robot hosts (`lsmdp serve
 //! robot`) has a relay of its topics on each side (`relay`). Messages cross as the same fixed-layout bytes they have
 //! in shared memory, in frames that carry the schema version
 //! (`bus_schemas::frame`), under keys that keep runs apart (`keys`).
@@ -12,18 +13,16 @@
 mod host_pool;
 pub mod inbox;
 pub mod keys;
+pub mod opening;
 pub mod relay;
 pub mod remote_solver;
 pub mod session;
 pub mod solver_host;
 
-/// What both kinds of bridge are told.
+/// What both kinds of solver bridge are told.
 pub struct Common {
     /// The bus on this host: the run's, or the solver host's own.
     pub prefix: String,
-    /// The fingerprint of the layout ([`world::Layout::fingerprint`]): a run
-    /// and a host of different layouts refuse each other.
-    pub fingerprint: u64,
     /// A Zenoh configuration file (JSON5; TLS, see docs/user-guide.md).
     pub zenoh_config: Option<std::path::PathBuf>,
 }

@@ -3,6 +3,11 @@
 //! batch goes on as a Zenoh query to one solver host, and its answer comes
 //! back as the solver's would, busy answers included.
 //!
+//! Before a host is used, the bridge opens the run's layout there
+//! (`opening`): the host answers once its solver of that layout serves, or
+//! refuses in one line; when every host named has refused, the bridge ends
+//! at once with that line.
+//!
 //! Which host: a robot's tables stay with the solver that solved them, and
 //! its next batches name them (warm starts, opponents' mixtures), so each
 //! robot keeps to one host. A robot's first batch goes to the host serving
@@ -12,6 +17,7 @@
 //! sent again to the next host chosen so; that host lacks the robot's
 //! tables, and the robot rebuilds them as it does after a solver restart.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use bus_schemas::{
@@ -24,13 +30,18 @@ use zenoh::query::{ConsolidationMode, Reply};
 use crate::host_pool::HostPool;
 use crate::inbox::{Postbox, inbox};
 use crate::keys::{self, HostToken};
+use crate::opening::{Answer, ShippedLayout};
 use crate::{Common, Failure, session};
 use bus_schemas::frame::{self, FrameError};
 
 /// What a run's bridge is told.
 pub struct RunOptions {
-    /// The run's bus, its layout and the Zenoh configuration.
+    /// The run's bus and the Zenoh configuration.
     pub common: Common,
+    /// The run's layout, as it is shipped to hosts.
+    pub layout: ShippedLayout,
+    /// Its fingerprint.
+    pub fingerprint: u64,
     /// The solver hosts' Zenoh endpoints.
     pub connect: Vec<String>,
     /// How long the run may be without a usable solver host (at the start
@@ -70,6 +81,22 @@ enum Event {
     Ended(u64),
     /// A host's counters, by the key they came on.
     Stats(String, Vec<u8>),
+    /// Host `zid`'s answer to this run's opening, or its refusal.
+    Opened(String, Result<Answer, String>),
+    /// The opening at host `zid` is over (after its answers, if any).
+    OpenEnded(String),
+}
+
+/// Where a host that announced itself stands with this run.
+enum Phase {
+    /// Its opening is out; `accepted` once the host took the run.
+    Opening { accepted: bool },
+    /// It serves the run (it is in the pool).
+    Serving,
+    /// It refused the run.
+    Refused,
+    /// Its opening ended unanswered (a timeout, the host going): asked again then.
+    Again(Instant),
 }
 
 /// A robot's batch between the run's bus and a host.
@@ -92,6 +119,13 @@ const MAX_FAILURES: u32 = 8;
 
 /// How long a host may take over one batch.
 const SOLVE_TIMEOUT: Duration = Duration::from_secs(24 * 3600);
+
+/// How long a host may take to start its solver of the run's layout.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// How long the run waits, once a host serves it, for the others that took
+/// it to start their solvers, before it starts without them.
+const SPREAD_GRACE: Duration = Duration::from_secs(5);
 
 /// Carries the run's batches to solver hosts until STOP, a signal, the end
 /// of its launcher, or no usable host for `host_timeout`.
@@ -119,7 +153,7 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
     )?;
     let post = postbox.clone();
     let _stats = session
-        .declare_subscriber(keys::ALL_HOST_STATS)
+        .declare_subscriber(keys::layout_stats(options.fingerprint))
         .callback(move |s| {
             post.post(Event::Stats(
                 s.key_expr().to_string(),
@@ -133,16 +167,18 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
         options,
         schema,
         session: &session,
+        zid,
         postbox,
         reports,
         stats_out,
-        hosts: HostPool::new(schema, options.common.fingerprint),
+        hosts: HostPool::new(schema),
+        announced: HashMap::new(),
         batches: Vec::new(),
         next_id: 0,
         refused: Vec::new(),
         without_host: Instant::now(),
     };
-    let mut hello = None;
+    let (mut hello, mut serving_since) = (None, None);
     loop {
         let timeout = match run.batches.iter().any(|b| b.sent.is_none()) {
             true => Duration::from_millis(20),
@@ -154,13 +190,21 @@ pub fn bridge(options: &RunOptions) -> Result<(), Failure> {
         while let Some(event) = inbox.next() {
             run.handle(event)?;
         }
+        run.open_again();
         if run.hosts.is_empty() {
-            if run.without_host.elapsed() > options.host_timeout {
+            if run.starting() {
+                run.without_host = Instant::now();
+            } else if run.without_host.elapsed() > options.host_timeout {
                 return Err(Failure::CannotGoOn(run.no_host()));
             }
         } else if hello.is_none() {
-            // Ready once a host can serve: the launcher starts the world then.
-            hello = Some(bus.say_hello(Role::Solver, 0)?);
+            // Ready once a host can serve, and the others that took the run
+            // serve too (or had their while): the launcher starts the world
+            // then, and the robots' first batches spread over the hosts.
+            let since = *serving_since.get_or_insert_with(Instant::now);
+            if !run.starting() || since.elapsed() > SPREAD_GRACE {
+                hello = Some(bus.say_hello(Role::Solver, 0)?);
+            }
         }
         run.take_batches(&server)?;
         run.dispatch();
@@ -173,11 +217,15 @@ struct Run<'a> {
     options: &'a RunOptions,
     schema: u32,
     session: &'a zenoh::Session,
+    /// This bridge's Zenoh id, which its openings name.
+    zid: String,
     postbox: Postbox<Event>,
     reports: Pub<HostReport>,
     stats_out: Pub<SolverStatsMsg>,
     /// The usable hosts, and which serves each robot.
     hosts: HostPool,
+    /// Every host whose token is alive, and where it stands with this run.
+    announced: HashMap<String, (HostToken, Phase)>,
     batches: Vec<Batch>,
     next_id: u64,
     /// Why hosts were refused, for the message if none is usable.
@@ -192,9 +240,17 @@ impl Run<'_> {
             Event::Host(key, alive) => {
                 if let Some(token) = HostToken::parse(&key) {
                     match alive {
-                        true => self.host_up(token),
+                        true => self.host_up(token)?,
                         false => self.host_down(&token),
                     }
+                }
+            }
+            Event::Opened(zid, answer) => self.opened(&zid, answer)?,
+            Event::OpenEnded(zid) => {
+                if let Some((_, phase)) = self.announced.get_mut(&zid)
+                    && matches!(phase, Phase::Opening { .. })
+                {
+                    *phase = Phase::Again(Instant::now() + Duration::from_secs(1));
                 }
             }
             Event::Reply(id, reply) => self.reply(id, reply),
@@ -226,23 +282,135 @@ impl Run<'_> {
         Ok(())
     }
 
-    fn host_up(&mut self, token: HostToken) {
-        match self.hosts.join(token.clone()) {
-            Ok(true) => {
-                eprintln!("lsmdp-bridge: solver host {} joined", token.describe());
-                self.report(HostEvent::Joined, &token, 0);
+    /// A host announced itself: its opening goes out, unless it cannot serve this run.
+    fn host_up(&mut self, token: HostToken) -> Result<(), Failure> {
+        if self.announced.contains_key(&token.zid) {
+            return Ok(()); // announced again: it keeps its robots
+        }
+        let zid = token.zid.clone();
+        self.announced
+            .insert(zid.clone(), (token.clone(), Phase::Opening { accepted: false }));
+        match self.hosts.admits(&token) {
+            Ok(()) => {
+                self.open(&token);
+                Ok(())
             }
-            Ok(false) => {} // announced again: it keeps its robots
-            Err(why) => {
-                let line = format!("refused solver host {}: {why}", token.describe());
-                eprintln!("lsmdp-bridge: {line}");
-                self.report(HostEvent::Refused, &token, 0);
-                self.refused.push(line);
+            Err(why) => self.refuse(&zid, format!("refused solver host {}: {why}", token.describe())),
+        }
+    }
+
+    /// Sends this run's opening to `token`'s host.
+    fn open(&mut self, token: &HostToken) {
+        let zid = token.zid.clone();
+        let (post, ended) = (
+            self.postbox.clone(),
+            OnEnd(Some(Event::OpenEnded(zid.clone())), self.postbox.clone()),
+        );
+        let sent = self
+            .session
+            .get(keys::open(&zid, &self.options.common.prefix, &self.zid))
+            .payload(self.options.layout.encode())
+            .consolidation(ConsolidationMode::None)
+            .timeout(OPEN_TIMEOUT)
+            .callback(move |reply: Reply| {
+                let _keep = &ended; // dropped, and so posted, when the query ends
+                let answer = match reply.result() {
+                    Ok(sample) => Answer::decode(&sample.payload().to_bytes())
+                        .ok_or_else(|| "its answer to this run's opening is not one".to_string()),
+                    Err(e) => Err(e
+                        .payload()
+                        .try_to_string()
+                        .map_or_else(|_| "a refusal".into(), |s| s.into_owned())),
+                };
+                post.post(Event::Opened(zid.clone(), answer));
+            })
+            .wait();
+        if let Err(e) = sent {
+            eprintln!("lsmdp-bridge: cannot open this run at host {}: {e}", token.describe());
+            if let Some((_, phase)) = self.announced.get_mut(&token.zid) {
+                *phase = Phase::Again(Instant::now() + Duration::from_secs(1));
             }
         }
     }
 
+    /// Sends the openings that ended unanswered again, once their time comes.
+    fn open_again(&mut self) {
+        let now = Instant::now();
+        let due: Vec<HostToken> = self
+            .announced
+            .values_mut()
+            .filter(|(_, phase)| matches!(phase, Phase::Again(at) if *at <= now))
+            .map(|(token, phase)| {
+                *phase = Phase::Opening { accepted: false };
+                token.clone()
+            })
+            .collect();
+        for token in due {
+            self.open(&token);
+        }
+    }
+
+    /// Host `zid`'s answer to this run's opening.
+    fn opened(&mut self, zid: &str, answer: Result<Answer, String>) -> Result<(), Failure> {
+        let Some((token, phase)) = self.announced.get_mut(zid) else {
+            return Ok(()); // gone since
+        };
+        let token = token.clone();
+        match answer {
+            Ok(Answer::Accepted) => {
+                *phase = Phase::Opening { accepted: true };
+                self.report(HostEvent::Joined, &token, 0);
+            }
+            Ok(Answer::Ready) => {
+                *phase = Phase::Serving;
+                match self.hosts.join(token.clone()) {
+                    Ok(true) => eprintln!("lsmdp-bridge: solver host {} joined", token.describe()),
+                    Ok(false) => {}
+                    Err(why) => {
+                        return self.refuse(zid, format!("refused solver host {}: {why}", token.describe()));
+                    }
+                }
+            }
+            Err(why) => {
+                return self.refuse(zid, format!("solver host {} refused this run: {why}", token.describe()));
+            }
+        }
+        Ok(())
+    }
+
+    /// Host `zid` and this run refused each other (`line` says which, and
+    /// why): said in one line; the bridge cannot go on once every host named
+    /// was refused and none serves.
+    fn refuse(&mut self, zid: &str, line: String) -> Result<(), Failure> {
+        let Some((token, phase)) = self.announced.get_mut(zid) else {
+            return Ok(());
+        };
+        *phase = Phase::Refused;
+        let token = token.clone();
+        let refusals = self
+            .announced
+            .values()
+            .filter(|(_, p)| matches!(p, Phase::Refused))
+            .count();
+        let pending = self.announced.values().any(|(_, p)| !matches!(p, Phase::Refused));
+        if self.hosts.is_empty() && !pending && refusals >= self.options.connect.len() {
+            return Err(Failure::CannotGoOn(line));
+        }
+        eprintln!("lsmdp-bridge: {line}");
+        self.report(HostEvent::Refused, &token, 0);
+        self.refused.push(line);
+        Ok(())
+    }
+
+    /// Whether a host has taken this run and is starting its solver for it.
+    fn starting(&self) -> bool {
+        self.announced
+            .values()
+            .any(|(_, p)| matches!(p, Phase::Opening { accepted: true }))
+    }
+
     fn host_down(&mut self, token: &HostToken) {
+        self.announced.remove(&token.zid);
         let Some(moved) = self.hosts.leave(&token.zid) else {
             return;
         };
@@ -354,8 +522,11 @@ impl Run<'_> {
             let id = self.next_id;
             self.next_id += 1;
             let b = &self.batches[i];
-            let key = keys::solve(&zid, &self.options.common.prefix, b.client);
-            let (post, ended) = (self.postbox.clone(), Ended(id, self.postbox.clone()));
+            let key = keys::solve(&zid, self.options.fingerprint, &self.options.common.prefix, b.client);
+            let (post, ended) = (
+                self.postbox.clone(),
+                OnEnd(Some(Event::Ended(id)), self.postbox.clone()),
+            );
             let sent = self
                 .session
                 .get(key)
@@ -424,12 +595,14 @@ impl Run<'_> {
     }
 }
 
-/// Posts [`Event::Ended`] when dropped: Zenoh drops a query's callback when
-/// the query is over.
-struct Ended(u64, Postbox<Event>);
+/// Posts its event ([`Event::Ended`], [`Event::OpenEnded`]) when dropped:
+/// Zenoh drops a query's callback when the query is over.
+struct OnEnd(Option<Event>, Postbox<Event>);
 
-impl Drop for Ended {
+impl Drop for OnEnd {
     fn drop(&mut self) {
-        self.1.post(Event::Ended(self.0));
+        if let Some(event) = self.0.take() {
+            self.1.post(event);
+        }
     }
 }

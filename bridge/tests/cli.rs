@@ -39,7 +39,18 @@ fn bad_command_lines_are_one_line_and_exit_2() {
         "--bogus",
     );
     if !cfg!(feature = "tls") {
-        assert_refused(&["host", "--prefix", "p", "--listen", "tls/127.0.0.1:7447"], "no TLS");
+        assert_refused(
+            &[
+                "host",
+                "--prefix",
+                "p",
+                "--solvers",
+                "d",
+                "--listen",
+                "tls/127.0.0.1:7447",
+            ],
+            "no TLS",
+        );
     }
 }
 
@@ -54,6 +65,8 @@ fn a_zenoh_configuration_that_is_not_one_is_refused_in_one_line() {
         &prefix,
         "--listen",
         "tcp/127.0.0.1:1",
+        "--solvers",
+        std::env::temp_dir().to_str().unwrap(),
         "--zenoh-config",
         file.to_str().unwrap(),
     ]);

@@ -15,6 +15,8 @@ use crate::shm::{is_run_file, owned_file};
 pub enum Topic {
     /// The world's state each tick.
     WorldState,
+    /// The run's header: its layout and record.
+    RunHeader,
     /// A robot's actions.
     Action(usize),
     /// A robot's beliefs and solve counts.
@@ -29,8 +31,9 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic of a run.
-    pub const ALL: [Topic; 8] = [
+    pub const ALL: [Topic; 9] = [
         Topic::WorldState,
+        Topic::RunHeader,
         Topic::Action(0),
         Topic::Action(1),
         Topic::Telemetry(0),
@@ -44,6 +47,7 @@ impl Topic {
     pub fn name(self) -> String {
         match self {
             Topic::WorldState => names::WORLD_STATE.to_string(),
+            Topic::RunHeader => names::RUN_HEADER.to_string(),
             Topic::Action(r) => names::action(r),
             Topic::Telemetry(r) => names::telemetry(r),
             Topic::Hello => names::HELLO.to_string(),

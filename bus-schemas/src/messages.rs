@@ -9,7 +9,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The version of every message below, announced in each [`Hello`].
-pub const SCHEMA_VERSION: u32 = 5;
+pub const SCHEMA_VERSION: u32 = 6;
 
 /// Marks a [`Hello`] as ours, whatever its version.
 pub const HELLO_MAGIC: u32 = 0x4c53_4d44;
@@ -25,6 +25,9 @@ pub const MAX_BATCH: usize = 64;
 
 /// The most ticks the world keeps for late joiners (its episode horizon cap).
 pub const MAX_HISTORY: usize = 1024;
+
+/// The longest record path a [`RunHeader`] carries, in bytes.
+pub const MAX_RECORD_PATH: usize = 1024;
 
 /// What kind of process says hello.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -203,6 +206,80 @@ impl WorldState {
     /// (at its horizon, [`WorldState::at`] marks it already).
     pub fn last(self) -> WorldState {
         WorldState { done: 1, ..self }
+    }
+}
+
+/// What a run is, published once by its world (history 1, so every late
+/// joiner gets it): a viewer learns the layout from it, and reads the ticks
+/// played before it joined from the record it names (the bus is one
+/// host's shared memory, so the file is on this host).
+#[derive(Clone, Copy, PartialEq, Eq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+#[type_name("lsmdp::RunHeader")]
+pub struct RunHeader {
+    /// [`SCHEMA_VERSION`].
+    pub schema: u32,
+    /// Ticks in the episode at most (its cap).
+    pub ticks: u32,
+    /// The seed of the clash draws.
+    pub seed: u64,
+    /// The layout's grid: width, height.
+    pub grid: [u8; 2],
+    /// The layout's cells of tree, saw, fire, yellow, red, water and log at
+    /// the start (`world::Layout::entity_cells`).
+    pub cells: [u8; 7],
+    /// Unused; keeps the layout explicit.
+    pub reserved: [u8; 3],
+    /// The bytes of `record` used; 0 when the path did not fit.
+    pub record_len: u32,
+    /// The absolute path of the record the world writes (or a player plays).
+    pub record: [u8; MAX_RECORD_PATH],
+}
+
+impl RunHeader {
+    /// The header of an episode of `ticks` ticks at most, drawn with `seed`, on
+    /// the layout of `grid` and `cells`, recorded at `record` (absolute; one
+    /// longer than [`MAX_RECORD_PATH`] is left out).
+    pub fn new(ticks: u32, seed: u64, grid: [u8; 2], cells: [u8; 7], record: &std::path::Path) -> RunHeader {
+        use std::os::unix::ffi::OsStrExt;
+        let bytes = record.as_os_str().as_bytes();
+        let mut path = [0; MAX_RECORD_PATH];
+        let fits = bytes.len() <= MAX_RECORD_PATH;
+        if fits {
+            path[..bytes.len()].copy_from_slice(bytes);
+        }
+        RunHeader {
+            schema: SCHEMA_VERSION,
+            ticks,
+            seed,
+            grid,
+            cells,
+            reserved: [0; 3],
+            record_len: if fits { bytes.len() as u32 } else { 0 },
+            record: path,
+        }
+    }
+
+    /// The record's path, when the header carries one.
+    pub fn record(&self) -> Option<std::path::PathBuf> {
+        use std::os::unix::ffi::OsStrExt;
+        let len = self.record_len as usize;
+        (len > 0 && len <= MAX_RECORD_PATH)
+            .then(|| std::path::PathBuf::from(std::ffi::OsStr::from_bytes(&self.record[..len])))
+    }
+}
+
+/// The record's path as text, not its 1024 bytes (`lsmdp topic echo` prints this).
+impl std::fmt::Debug for RunHeader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunHeader")
+            .field("schema", &self.schema)
+            .field("ticks", &self.ticks)
+            .field("seed", &self.seed)
+            .field("grid", &self.grid)
+            .field("cells", &self.cells)
+            .field("record", &self.record())
+            .finish()
     }
 }
 
@@ -496,6 +573,15 @@ mod tests {
         }
         assert_eq!(CommandKind::from_code(0), None);
         assert_eq!(CommandKind::from_code(5), None);
+    }
+
+    #[test]
+    fn a_run_header_carries_its_record_path_or_none_when_too_long() {
+        let path = std::path::Path::new("/tmp/run/record.jsonl");
+        let header = RunHeader::new(40, 7, [4, 4], [1, 12, 7, 0, 15, 9, 10], path);
+        assert_eq!(header.record().as_deref(), Some(path));
+        let long = std::path::PathBuf::from(format!("/{}", "x".repeat(MAX_RECORD_PATH)));
+        assert_eq!(RunHeader::new(40, 7, [4, 4], [0; 7], &long).record(), None);
     }
 
     #[test]

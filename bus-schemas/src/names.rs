@@ -3,6 +3,8 @@
 
 /// The world's state each tick ([`crate::WorldState`]).
 pub const WORLD_STATE: &str = "lsmdp/world/state";
+/// The run's header, published once by its world ([`crate::RunHeader`]).
+pub const RUN_HEADER: &str = "lsmdp/world/header";
 /// Each process's ready handshake ([`crate::Hello`]).
 pub const HELLO: &str = "lsmdp/control/hello";
 /// The launcher's commands ([`crate::Command`]).

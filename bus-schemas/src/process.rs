@@ -74,15 +74,17 @@ pub fn parse_from<A: clap::Parser, I: IntoIterator<Item = std::ffi::OsString>>(
     args: I,
     program: &str,
 ) -> Result<A, ExitCode> {
-    negatives_as_values(A::command())
+    let command = negatives_as_values(A::command());
+    let args = negative_values_joined(&command, args.into_iter().collect());
+    command
         .try_get_matches_from(args)
         .and_then(|mut matches| A::from_arg_matches_mut(&mut matches))
         .map_err(|err| usage_error(err, program))
 }
 
-/// `command` with every flag that takes a value taking a negative number as
-/// one (`--ticks -5`), so the flag's own parser names what it takes instead
-/// of clap reading `-5` as another flag.
+/// `command` with every argument that takes a value taking a negative number
+/// as one (`--ticks -5`, a scenario number `-5`), so the argument's own
+/// parser names what it takes instead of clap reading `-5` as another flag.
 fn negatives_as_values(command: clap::Command) -> clap::Command {
     command
         .mut_args(|arg| match arg.get_action().takes_values() {
@@ -90,6 +92,79 @@ fn negatives_as_values(command: clap::Command) -> clap::Command {
             false => arg,
         })
         .mut_subcommands(negatives_as_values)
+}
+
+/// `args` with a value that starts like a negative number but is not one
+/// (`--levels -1,2`) joined to its flag (`--levels=-1,2`): clap takes only
+/// whole negative numbers as values, and would read the rest as a flag.
+fn negative_values_joined(command: &clap::Command, args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    let mut flags = std::collections::BTreeSet::new();
+    value_flags(command, &mut flags);
+    let mut out: Vec<std::ffi::OsString> = Vec::with_capacity(args.len());
+    let mut rest = args.into_iter().peekable();
+    while let Some(arg) = rest.next() {
+        if arg == "--" {
+            out.push(arg);
+            out.extend(rest);
+            break;
+        }
+        let negative = |next: &std::ffi::OsString| {
+            let next = next.to_string_lossy();
+            let mut chars = next.chars();
+            chars.next() == Some('-') && chars.next().is_some_and(|c| c.is_ascii_digit() || c == '.')
+        };
+        match (arg.to_str(), rest.peek()) {
+            (Some(flag), Some(next)) if flags.contains(flag) && negative(next) => {
+                let mut joined = std::ffi::OsString::from(format!("{flag}="));
+                joined.push(rest.next().unwrap_or_default());
+                out.push(joined);
+            }
+            _ => out.push(arg),
+        }
+    }
+    out
+}
+
+/// Every `--long` and `-s` of `command` and its subcommands that takes a value.
+fn value_flags(command: &clap::Command, flags: &mut std::collections::BTreeSet<String>) {
+    for arg in command.get_arguments().filter(|a| a.get_action().takes_values()) {
+        flags.extend(arg.get_long().map(|l| format!("--{l}")));
+        flags.extend(arg.get_short().map(|s| format!("-{s}")));
+    }
+    for sub in command.get_subcommands() {
+        value_flags(sub, flags);
+    }
+}
+
+/// What a flag's value fails to be, where clap would say only Rust's parse
+/// error ("invalid digit found in string" for `--deadline-ms -3`).
+fn number_error(err: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue};
+    let source = std::error::Error::source(err)?;
+    let value = match err.get(ContextKind::InvalidValue) {
+        Some(ContextValue::String(v)) => v.as_str(),
+        _ => return None,
+    };
+    let arg = match err.get(ContextKind::InvalidArg) {
+        Some(ContextValue::String(a)) => a.as_str(),
+        _ => return None,
+    };
+    let wanted = if let Some(e) = source.downcast_ref::<std::num::ParseIntError>() {
+        use std::num::IntErrorKind;
+        match e.kind() {
+            IntErrorKind::InvalidDigit if value.starts_with('-') && value[1..].parse::<f64>().is_ok() => {
+                "it takes a whole number, not a negative one"
+            }
+            IntErrorKind::Empty | IntErrorKind::InvalidDigit => "it takes a whole number",
+            IntErrorKind::PosOverflow | IntErrorKind::NegOverflow => "the number is too large for it",
+            _ => return None,
+        }
+    } else if source.downcast_ref::<std::num::ParseFloatError>().is_some() {
+        "it takes a number"
+    } else {
+        return None;
+    };
+    Some(format!("error: invalid value '{value}' for '{arg}': {wanted}"))
 }
 
 /// Says a command-line error as one line, or prints help or the version, and gives the exit code.
@@ -101,6 +176,10 @@ fn usage_error(err: clap::Error, program: &str) -> ExitCode {
     ) {
         let _ = err.print();
         return ExitCode::from(err.exit_code() as u8);
+    }
+    if let Some(line) = number_error(&err) {
+        eprintln!("{program}: {line}");
+        return ExitCode::from(USAGE_ERROR);
     }
     let text = err.render().to_string();
     let message: Vec<&str> = text
@@ -123,16 +202,61 @@ mod tests {
         ticks: u32,
         #[arg(long, default_value_t = 0.5)]
         tol: f64,
+        #[arg(long, default_value_t = 1)]
+        deadline_ms: u64,
+        #[arg(long, value_delimiter = ',')]
+        levels: Vec<u8>,
+    }
+
+    fn args(a: &[&str]) -> Vec<std::ffi::OsString> {
+        std::iter::once("prog")
+            .chain(a.iter().copied())
+            .map(Into::into)
+            .collect()
+    }
+
+    /// The one line `parse_from` would print for `a`.
+    fn said(a: &[&str]) -> String {
+        let command = negatives_as_values(<Flags as clap::CommandFactory>::command());
+        let err = command
+            .clone()
+            .try_get_matches_from(negative_values_joined(&command, args(a)))
+            .unwrap_err();
+        number_error(&err).unwrap_or_else(|| err.to_string())
+    }
+
+    #[test]
+    fn a_list_starting_with_a_negative_number_is_its_flags_value() {
+        assert_eq!(
+            negative_values_joined(
+                &<Flags as clap::CommandFactory>::command(),
+                args(&["--levels", "-1,2", "--", "--tol", "-1,2"])
+            ),
+            args(&["--levels=-1,2", "--", "--tol", "-1,2"])
+        );
+        let text = said(&["--ticks", "1", "--levels", "-1,2"]);
+        assert!(text.contains("'--levels <LEVELS>'") && text.contains("-1"), "{text}");
+        assert!(!text.contains("unexpected argument"), "{text}");
+    }
+
+    #[test]
+    fn an_unsigned_flag_says_what_it_takes_not_rusts_parse_error() {
+        assert_eq!(
+            said(&["--ticks", "1", "--deadline-ms", "-3"]),
+            "error: invalid value '-3' for '--deadline-ms <DEADLINE_MS>': it takes a whole number, not a negative one"
+        );
+        assert_eq!(
+            said(&["--ticks", "1", "--deadline-ms", "soon"]),
+            "error: invalid value 'soon' for '--deadline-ms <DEADLINE_MS>': it takes a whole number"
+        );
+        assert_eq!(
+            said(&["--ticks", "1", "--tol", "tight"]),
+            "error: invalid value 'tight' for '--tol <TOL>': it takes a number"
+        );
     }
 
     #[test]
     fn a_negative_number_is_a_value_its_flag_refuses_by_name() {
-        let args = |a: &[&str]| -> Vec<std::ffi::OsString> {
-            std::iter::once("prog")
-                .chain(a.iter().copied())
-                .map(Into::into)
-                .collect()
-        };
         let flags: Flags = parse_from(args(&["--ticks", "3", "--tol", "-1"]), "prog").unwrap();
         assert_eq!((flags.ticks, flags.tol), (3, -1.0), "-1 taken as --tol's value");
         let refused = parse_from::<Flags, _>(args(&["--ticks", "-5"]), "prog").unwrap_err();

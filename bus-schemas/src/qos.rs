@@ -20,6 +20,12 @@ pub(crate) const WORLD_STATE_QOS: Qos = Qos {
     buffer: MAX_HISTORY,
     publishers: 4,
 };
+/// One sample, kept for every late joiner.
+pub(crate) const RUN_HEADER_QOS: Qos = Qos {
+    history: 1,
+    buffer: 1,
+    publishers: 4,
+};
 pub(crate) const HELLO_QOS: Qos = Qos {
     history: 64,
     buffer: 64,

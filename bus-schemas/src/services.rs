@@ -375,6 +375,17 @@ impl Bus {
         self.subscriber(names::WORLD_STATE, WORLD_STATE_QOS)
     }
 
+    /// The world's publisher of the run's header (a restarted world or a
+    /// record player sends it too).
+    pub fn run_header_publisher(&self) -> Result<Pub<RunHeader>, BusError> {
+        self.publisher(names::RUN_HEADER, RUN_HEADER_QOS)
+    }
+
+    /// Subscribes to the run's header; a late joiner gets it at once.
+    pub fn run_header_subscriber(&self) -> Result<Sub<RunHeader>, BusError> {
+        self.subscriber(names::RUN_HEADER, RUN_HEADER_QOS)
+    }
+
     /// Robot `robot`'s action publisher.
     pub fn action_publisher(&self, robot: usize) -> Result<Pub<ActionMsg>, BusError> {
         self.publisher(&names::action(robot), ACTION_QOS)

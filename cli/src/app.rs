@@ -59,7 +59,7 @@ enum Command {
     /// Open a record, or a live run, in the web viewer (a local page).
     View(view_cmd::ViewArgs),
     #[cfg(feature = "view")]
-    /// Records: convert between JSON Lines and MCAP.
+    /// Records: convert between JSON Lines and MCAP, or play one on a bus as if live.
     #[command(subcommand)]
     Record(record_cmd::RecordCommand),
     #[cfg(feature = "view")]
@@ -68,7 +68,7 @@ enum Command {
     Topic(topic_cmd::TopicCommand),
     #[cfg(feature = "view")]
     /// The runs alive on this machine: prefixes, processes, tick.
-    Runs,
+    Runs(topic_cmd::RunsArgs),
 }
 
 /// Runs `lsmdp` with the process's arguments.
@@ -100,7 +100,7 @@ pub fn main() -> ExitCode {
         #[cfg(feature = "view")]
         Command::Topic(cmd) => topic_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         #[cfg(feature = "view")]
-        Command::Runs => topic_cmd::runs().map(|()| ExitCode::SUCCESS),
+        Command::Runs(args) => topic_cmd::runs(args).map(|()| ExitCode::SUCCESS),
     };
     match result {
         Ok(code) => code,

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use bus_schemas::Bus;
 
 use runtime::Failed;
-use runtime::console::emit;
+use runtime::console::{counted, emit};
 
 /// `lsmdp clean` flags.
 #[derive(clap::Args)]
@@ -22,7 +22,7 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
         let removed = Bus::reclaim_dead_runs();
         emit(&format!(
             "lsmdp clean: removed {} of runs whose launcher is gone\n",
-            count(removed, "file")
+            counted(removed, "file")
         ))?;
         return Ok(ExitCode::SUCCESS);
     }
@@ -42,7 +42,7 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
         if others > 0 {
             return Err(Failed(format!(
                 "run {prefix} has {}; not cleaning it",
-                count(others, "live process")
+                counted(others, "live process")
             ))
             .into());
         }
@@ -50,17 +50,8 @@ pub(crate) fn run(args: CleanArgs) -> anyhow::Result<ExitCode> {
         let removed = before.iter().filter(|f| !f.exists()).count();
         emit(&format!(
             "lsmdp clean: removed {} of run {prefix}\n",
-            count(removed, "file")
+            counted(removed, "file")
         ))?;
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// `n` `thing`s, in English: "1 file", "3 files", "2 live processes".
-fn count(n: usize, thing: &str) -> String {
-    match (n, thing.ends_with('s')) {
-        (1, _) => format!("1 {thing}"),
-        (_, true) => format!("{n} {thing}es"),
-        (_, false) => format!("{n} {thing}s"),
-    }
 }

@@ -326,6 +326,17 @@ fn recognition(mut args: RecognitionArgs) -> anyhow::Result<()> {
             .map_err(|e| runtime::bad_input(format!("{}: not a protocol: {e}", path.display())))?;
         experiment::finish(&Setup { protocol, ..setup }, &folder).map_err(experiment_error)?
     } else {
+        let p = &setup.protocol;
+        runtime::console::emit(&format!(
+            "lsmdp eval recognition: {} at video levels {}, models {}, on {}, at most {} ticks an episode; into {}{}\n",
+            runtime::console::counted(p.scenario_ids.len(), "scenario"),
+            p.video_levels.iter().map(u8::to_string).collect::<Vec<_>>().join(","),
+            p.models.iter().map(|m| m.name()).collect::<Vec<_>>().join(","),
+            p.layout,
+            p.max_steps,
+            folder.dir.display(),
+            if args.resume { " (resuming)" } else { "" }
+        ))?;
         let progress = Bar::default();
         let summary = experiment::run(&setup, &folder, args.resume, &solvers, &progress);
         progress.close();
@@ -523,6 +534,10 @@ impl Progress for Bar {
         );
         bar.set_message(name.to_string());
         bar.enable_steady_tick(Duration::from_millis(500));
+        if bar.is_hidden() {
+            // No bar to watch: say at once what the silence until the first step is.
+            eprintln!("{name}: {total} to do; a line as each one finishes");
+        }
         *self.bar.lock().expect("not poisoned") = Some((bar, name.to_string()));
     }
 

@@ -6,12 +6,13 @@ use std::time::Instant;
 
 use agents::args::{PlannerArgs, PruneArgs};
 use agents::play::{PlayedTick, play_tick};
-use agents::{Marginals, SocialRobot};
-use solver::Backend;
+use agents::{Marginals, SocialRobot, SolveService};
+use solver::{Backend, SolveError, SolveRequest, SolveResult};
 use world::entity::ROBOT_NAMES;
 use world::record::{Header, RecordWriter, Solves, Tick};
 use world::{EndWatch, Episode, EpisodeArgs, Goal, InteractionKind};
 
+use runtime::cold_start::ColdStart;
 use runtime::console::emit;
 
 /// `lsmdp play` flags.
@@ -69,9 +70,29 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let mut end = EndWatch::new(episode_spec.end, scenario, layout, &episode.state(), ticks);
     let mut solves = Solves::default();
     let started = Instant::now();
+    let mut cold = Some(ColdStart::new(
+        robots.iter().map(|r| r.solves_next_plan() as u64).sum(),
+        runtime::cold_start::on_terminal(),
+    ));
+    if let Some(c) = &cold {
+        emit(&c.opening())?;
+    }
     while end.ended().is_none() {
         let tick_start = Instant::now();
-        let PlayedTick { tick, beliefs, .. } = play_tick(&mut robots, &mut solver, &mut episode)?;
+        let played = match cold.take() {
+            Some(cold) => {
+                let mut counted = Counted {
+                    solver: &mut solver,
+                    cold,
+                    answered: 0,
+                };
+                let played = play_tick(&mut robots, &mut counted, &mut episode);
+                counted.cold.finish();
+                played
+            }
+            None => play_tick(&mut robots, &mut solver, &mut episode),
+        };
+        let PlayedTick { tick, beliefs, .. } = played?;
         let (before, after) = (episode.layout().state_from_flat(tick.state)?, episode.state());
         let tick = tick.ending(end.see(layout, &before, &after));
         record
@@ -93,6 +114,25 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
         &out,
     ))?;
     Ok(())
+}
+
+/// The solver during the first tick, telling its display of each batch answered.
+struct Counted<'a> {
+    solver: &'a mut dyn SolveService,
+    cold: ColdStart,
+    answered: u64,
+}
+
+impl SolveService for Counted<'_> {
+    fn solve_batch(&mut self, requests: &[SolveRequest]) -> Result<Vec<SolveResult>, SolveError> {
+        let results = self.solver.solve_batch(requests)?;
+        self.answered += requests.len() as u64;
+        if let Some(line) = self.cold.answered(Some(self.answered)) {
+            // A line that cannot be written now is no reason to stop solving.
+            let _ = emit(&line);
+        }
+        Ok(results)
+    }
 }
 
 /// `tick 3  yellow up    red left  | yellow thinks red: ... | solves ...`.

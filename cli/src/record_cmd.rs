@@ -1,10 +1,14 @@
-//! `lsmdp record convert`: a record from JSON Lines to MCAP and back, and
-//! the record formats `play` and `run` write (`--record-format`).
+//! `lsmdp record convert`: a record from JSON Lines to MCAP and back;
+//! `lsmdp record play`: a record published on a bus as if its run were
+//! live; and the record formats `play` and `run` write (`--record-format`).
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use clap::Subcommand;
+use inspect::Recording;
 use inspect::mcap_record;
+use inspect::playback::{PlaybackError, Played, Player};
 use inspect::recording::RecordLines;
 
 use runtime::Failed;
@@ -21,6 +25,43 @@ pub(crate) enum RecordCommand {
         #[arg(short = 'o', long = "out", value_name = "FILE")]
         out: PathBuf,
     },
+    /// Publish a record's ticks on a bus as its run did (header, world states,
+    /// beliefs), for `lsmdp view --live`, `lsmdp topic` and other followers.
+    Play {
+        /// The record to play (`.jsonl` or `.mcap`).
+        record: PathBuf,
+        /// The bus prefix to publish on [default: a fresh one, printed first].
+        #[arg(long, value_name = "PREFIX", value_parser = bus_schemas::parse_prefix)]
+        prefix: Option<String>,
+        /// Ticks per second, from 0.1 to 200.
+        #[arg(long, value_name = "X", default_value_t = 2.0, value_parser = parse_rate)]
+        rate: f64,
+        /// After the last tick, keep the bus this many seconds for late
+        /// joiners [default: until Ctrl-C].
+        #[arg(long, value_name = "SECS", value_parser = parse_hold)]
+        hold: Option<f64>,
+        /// The layout [default: the one the record's header names].
+        #[arg(long, value_name = "FILE")]
+        layout: Option<PathBuf>,
+    },
+}
+
+/// `--rate`: ticks per second a follower's buffers keep up with.
+fn parse_rate(text: &str) -> Result<f64, world::flag::FlagValueError> {
+    world::flag::number(
+        text,
+        |r: &f64| r.is_finite() && (0.1..=200.0).contains(r),
+        "a rate from 0.1 to 200 ticks per second",
+    )
+}
+
+/// `--hold`: seconds, up to a day.
+fn parse_hold(text: &str) -> Result<f64, world::flag::FlagValueError> {
+    world::flag::number(
+        text,
+        |s: &f64| s.is_finite() && (0.0..=86_400.0).contains(s),
+        "from 0 to 86400 seconds",
+    )
 }
 
 /// Which files a run's record is kept in.
@@ -81,7 +122,58 @@ pub(crate) fn run(cmd: RecordCommand) -> anyhow::Result<()> {
             emit(&format!("{}: {ticks} ticks from {}\n", out.display(), input.display()))?;
             Ok(())
         }
+        RecordCommand::Play {
+            record,
+            prefix,
+            rate,
+            hold,
+            layout,
+        } => play(
+            &record,
+            prefix,
+            rate,
+            hold.map(Duration::from_secs_f64),
+            layout.as_deref(),
+        ),
     }
+}
+
+/// Plays `record` on bus `prefix` (a fresh one when none) at `rate` ticks
+/// a second, then holds the bus for late joiners; Ctrl-C ends it cleanly.
+fn play(
+    record: &Path,
+    prefix: Option<String>,
+    rate: f64,
+    hold: Option<Duration>,
+    layout: Option<&Path>,
+) -> anyhow::Result<()> {
+    let recording = Recording::open(record, layout).map_err(runtime::bad_input)?;
+    let ticks = recording.ticks.len();
+    if let Some(note) = &recording.cut_short {
+        eprintln!("lsmdp record play: {note}; playing its {ticks} complete ticks");
+    }
+    let prefix = prefix.unwrap_or_else(runtime::process::fresh_prefix);
+    let player = Player::join(&prefix).map_err(|e| match e {
+        PlaybackError::InUse { .. } => runtime::bad_input(e),
+        e => anyhow::Error::msg(e),
+    })?;
+    emit(&format!(
+        "lsmdp record play: {} on bus prefix {prefix}, {ticks} ticks at {rate} a second (Ctrl-C to stop)\n",
+        record.display()
+    ))?;
+    let result = player.publish(&recording, rate).map_err(anyhow::Error::msg).and_then(|played| match played {
+        Played::All => {
+            let until = hold.map_or("until Ctrl-C".to_string(), |h| format!("for {} s", h.as_secs_f64()));
+            emit(&format!(
+                "lsmdp record play: all {ticks} ticks published; holding bus prefix {prefix} for late joiners {until}\n"
+            ))?;
+            player.hold(hold);
+            Ok(())
+        }
+        Played::Stopped(at) => Ok(emit(&format!("lsmdp record play: stopped before tick {at} of {ticks}\n"))?),
+    });
+    player.finish();
+    result
 }
 
 /// Converts `input` into the format `out`'s ending names; returns the ticks.

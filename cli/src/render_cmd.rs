@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use inspect::Recording;
 use inspect::animation::{Style, write_gif, write_pngs};
 
-use runtime::console::emit;
+use runtime::console::{counted, emit};
 
 /// `lsmdp render` flags.
 #[derive(clap::Args)]
@@ -54,14 +54,15 @@ pub(crate) fn run(args: RenderArgs) -> anyhow::Result<()> {
     if let Some(out) = &args.out {
         let frames = write_gif(&recording, out, style).map_err(anyhow::Error::msg)?;
         emit(&format!(
-            "{}: {frames} frames ({} ticks and the start)\n",
+            "{}: {} ({} and the start)\n",
             out.display(),
-            recording.ticks.len()
+            counted(frames, "frame"),
+            counted(recording.ticks.len(), "tick")
         ))?;
     }
     if let Some(dir) = &args.frames {
         let frames = write_pngs(&recording, dir, style).map_err(anyhow::Error::msg)?;
-        emit(&format!("{}: {frames} PNG frames\n", dir.display()))?;
+        emit(&format!("{}: {}\n", dir.display(), counted(frames, "PNG frame")))?;
     }
     Ok(())
 }

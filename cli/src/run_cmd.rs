@@ -11,7 +11,7 @@ use crate::record_cmd::RecordFormatArg;
 #[cfg(feature = "view")]
 use crate::view_cmd::LiveViewArgs;
 use runtime::console::emit;
-use runtime::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile, LaunchProblem, RobotChoice};
+use runtime::launch_file::{DEFAULT_DEADLINE_MS, LaunchFile, LaunchProblem, Override, RobotChoice};
 use runtime::supervisor::{self, Ending};
 
 /// `lsmdp run` flags.
@@ -59,6 +59,9 @@ pub(crate) struct RunArgs {
 pub(crate) struct LaunchArgs {
     /// The launch file.
     file: PathBuf,
+    /// Replace a value of the file: KEY=VALUE, KEY its dotted path (episode.ticks=20, episode.layout=tiny, 'episode.levels=[1,0]', process.red.kind=human), VALUE TOML or else a string; repeatable, a later one wins.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = Override::parse)]
+    overrides: Vec<Override>,
     #[command(flatten)]
     output: RunOutput,
 }
@@ -150,7 +153,7 @@ enum RobotHostFlagError {
 }
 
 pub(crate) fn launch(args: LaunchArgs) -> anyhow::Result<ExitCode> {
-    let file = LaunchFile::load(&args.file)?;
+    let file = LaunchFile::load_with(&args.file, &args.overrides)?;
     args.output.run(&file)
 }
 

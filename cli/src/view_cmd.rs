@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use inspect::Recording;
-use inspect::live::{Assembler, Followed, follow};
-use inspect::viewer::{Feed, Meta, Viewer};
+use inspect::live::{Assembler, Attached, FollowError, Followed};
+use inspect::viewer::{Ending, Feed, Meta, Viewer};
 use world::Layout;
 
 use runtime::console::emit;
@@ -14,10 +14,6 @@ use runtime::launch_file::LaunchFile;
 
 /// How long `view --live` waits for a run that has not joined its bus yet.
 const RUN_APPEARS_WITHIN: std::time::Duration = std::time::Duration::from_secs(5);
-
-/// The longest episode `view --live` takes in (the world keeps the first
-/// 1024 states for late joiners; later ones it sends as they come).
-const MOST_ATTACHED_TICKS: u32 = 1 << 20;
 
 /// `lsmdp view` flags.
 #[derive(clap::Args)]
@@ -28,7 +24,8 @@ pub(crate) struct ViewArgs {
     /// Follow the run going on with this bus prefix (`lsmdp runs` lists them).
     #[arg(long, value_name = "PREFIX", value_parser = bus_schemas::parse_prefix)]
     live: Option<String>,
-    /// The layout [default: the record's; live: the small world].
+    /// The layout [default: the record's; live: the run's, which this must be
+    /// when given (it is followed on when a run sends no header)].
     #[arg(long, value_name = "FILE")]
     layout: Option<PathBuf>,
     /// The address to serve on.
@@ -74,7 +71,8 @@ impl LiveViewArgs {
             levels: [Some(robots[0].level), Some(robots[1].level)],
             live: true,
         }));
-        let viewer = Viewer::start(Arc::clone(&feed), &self.view_bind, self.view_port).map_err(runtime::bad_input)?;
+        let viewer = Viewer::start(Arc::clone(&feed), &self.view_bind, self.view_port, "--view-port")
+            .map_err(runtime::bad_input)?;
         Ok(Some((viewer, Assembler::new(episode.layout, feed, episode.ticks))))
     }
 }
@@ -90,8 +88,8 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
                 recording.ticks.len()
             );
         }
-        let viewer =
-            Viewer::start(Arc::new(Feed::replay(&recording)), &args.bind, args.port).map_err(runtime::bad_input)?;
+        let viewer = Viewer::start(Arc::new(Feed::replay(&recording)), &args.bind, args.port, "--port")
+            .map_err(runtime::bad_input)?;
         emit(&format!(
             "lsmdp view: {} at {} (Ctrl-C to stop)\n",
             record.display(),
@@ -113,26 +111,29 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    let layout = match &args.layout {
-        Some(p) => Layout::load(p)?,
-        None => Layout::default_small(),
+    let layout = args.layout.as_deref().map(Layout::load).transpose()?;
+    let attached = match Attached::open(prefix, layout) {
+        Ok(attached) => attached,
+        Err(FollowError::Stopped { .. }) => return Ok(()),
+        Err(
+            e @ (FollowError::NoHeader { .. } | FollowError::OtherLayout { .. } | FollowError::HeaderLayout { .. }),
+        ) => return Err(runtime::bad_input(e)),
+        Err(e) => return Err(anyhow::Error::msg(e)),
     };
-    let feed = Arc::new(Feed::new(Meta {
-        title: format!("live: bus prefix {prefix}"),
-        subtitle: format!("{}x{} layout", layout.width(), layout.height()),
-        layout: layout.clone(),
-        levels: [None, None],
-        live: true,
-    }));
-    let viewer = Viewer::start(Arc::clone(&feed), &args.bind, args.port).map_err(runtime::bad_input)?;
+    let feed = Arc::new(Feed::new(attached.meta()));
+    let viewer = Viewer::start(Arc::clone(&feed), &args.bind, args.port, "--port").map_err(runtime::bad_input)?;
     emit(&format!(
         "lsmdp view: following {prefix} at {} (Ctrl-C to stop)\n",
         viewer.url()
     ))?;
-    let assembler = Assembler::new(layout, Arc::clone(&feed), MOST_ATTACHED_TICKS);
-    if follow(prefix, assembler).map_err(anyhow::Error::msg)? == Followed::RunEnded {
+    if attached.follow(Arc::clone(&feed)).map_err(anyhow::Error::msg)? == Followed::RunEnded {
+        let how = match feed.ending() {
+            Some(Ending::EpisodeEnded { reason: Some(reason) }) => format!("the episode has ended ({reason})"),
+            Some(Ending::RunStopped { why }) => format!("the run stopped ({why})"),
+            _ => "the episode has ended".to_string(),
+        };
         emit(&format!(
-            "lsmdp view: the run has ended after {} ticks; still serving\n",
+            "lsmdp view: {how} after {} ticks; still serving\n",
             feed.ticks()
         ))?;
         serve_until_stopped();

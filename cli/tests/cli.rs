@@ -5,6 +5,8 @@ mod common;
 
 use common::{lsmdp, rejected, rejected_with, stdout, temp};
 
+const TINY: &str = "scenarios/layouts/tiny.toml";
+
 #[test]
 fn show_draws_the_paper_world() {
     let out = stdout(&["world", "show", "--layout", "scenarios/layouts/paper.toml"]);
@@ -172,6 +174,15 @@ fn run_refuses_bad_values_before_anything_starts() {
         "`-1` is not a seed (a whole number from 0",
     );
     rejected_with(&["run", "--tol", "-1", "--out", dir], "`-1` is not a tolerance");
+    // A list starting with one, and an unsigned flag's, in words rather than Rust's parse error.
+    rejected_with(
+        &["run", "--levels", "-1,2", "--out", dir],
+        "'--levels <LY,LR>': level -1 is outside 0..3",
+    );
+    rejected_with(
+        &["run", "--deadline-ms", "-3", "--out", dir],
+        "'--deadline-ms <DEADLINE_MS>': it takes a whole number, not a negative one",
+    );
     assert!(!out.exists(), "a refused run made its folder");
 }
 
@@ -229,6 +240,136 @@ fn an_existing_record_is_refused_unless_forced() {
     assert!(!run.join("yellow.log").exists(), "a refused run started its processes");
 }
 
+/// A whole-number flag given a word, and output folders that cannot be
+/// made: each one line naming the flag or the path, exit 2.
+#[test]
+fn bad_flag_values_and_folders_are_named() {
+    rejected_with(
+        &["loadtest", "--requests", "ten"],
+        "'--requests <REQUESTS>': it takes a whole number",
+    );
+    let file = temp("a-file");
+    std::fs::write(&file, "").unwrap();
+    let inside = file.join("run");
+    let inside = inside.to_str().unwrap();
+    for command in ["run", "soak"] {
+        rejected_with(
+            &[command, "--out", inside, "--layout", "tiny"],
+            "a-file/run: cannot create the output folder",
+        );
+    }
+}
+
+/// `lsmdp soak --help` gives the soak's own defaults, not `lsmdp run`'s.
+#[test]
+fn soak_help_gives_its_own_defaults() {
+    let help = stdout(&["soak", "--help"]);
+    for default in ["[default: the built-in tiny world]", "[default: 1,0]", "[default: 20]"] {
+        assert!(help.contains(default), "{default}: {help}");
+    }
+    assert!(!help.contains("small world"), "{help}");
+}
+
+/// A record with a broken line, or drawn on another layout than its own,
+/// says so in words, not in serde's.
+#[test]
+fn record_problems_are_said_plainly() {
+    let record = temp("plain.jsonl");
+    let path = record.to_str().unwrap();
+    stdout(&["play", "--layout", TINY, "--ticks", "2", "--out", path, "--force"]);
+    let text = std::fs::read_to_string(&record).unwrap();
+    let gif = temp("plain.gif");
+    let gif = gif.to_str().unwrap();
+    rejected_with(
+        &["render", path, "--layout", "small", "--out", gif],
+        "played on layout ",
+    );
+    rejected_with(
+        &["render", path, "--layout", "small", "--out", gif],
+        "(4x4); --layout small is another (5x5)",
+    );
+    let broken = temp("broken.jsonl");
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[1].push('x');
+    std::fs::write(&broken, lines.join("\n") + "\n").unwrap();
+    let err = rejected(&["render", broken.to_str().unwrap(), "--out", gif]);
+    assert!(
+        err.contains("broken.jsonl:2: not a record line: text after its JSON object, at column"),
+        "{err}"
+    );
+    assert!(!err.contains("line 1 column"), "{err}");
+    let wrong = temp("wrong.jsonl");
+    std::fs::write(&wrong, text.replacen("\"tick\":0", "\"tick\":\"zero\"", 1)).unwrap();
+    rejected_with(
+        &["render", wrong.to_str().unwrap(), "--out", gif],
+        "wrong.jsonl:2: not a record line: invalid type: string \"zero\", expected u32 (column",
+    );
+}
+
+/// A plan that cannot be read names where it was asked for: the launch file
+/// and its process, or the flag.
+#[test]
+fn a_missing_plan_names_the_launch_file_or_the_flag() {
+    // Copied away from examples/, its plan (relative to the file) is not beside it.
+    let file = temp("scripted-red.toml");
+    std::fs::copy("../examples/scripted-red.toml", &file).unwrap();
+    let out = temp("missing-plan");
+    let err = rejected(&["launch", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(
+        err.contains("scripted-red.toml: process red: ") && err.contains("plans/water-to-tree.toml: cannot read"),
+        "{err}"
+    );
+    rejected_with(
+        &[
+            "run",
+            "--red",
+            "scripted",
+            "--red-plan",
+            "no/such-plan.toml",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "--red-plan: no/such-plan.toml: cannot read",
+    );
+    assert!(!out.exists(), "a refused run made its folder");
+}
+
+/// A viewer port in use names the flag that chose it.
+#[test]
+fn a_viewer_port_in_use_names_its_flag() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let out = temp("view-port-taken");
+    rejected_with(
+        &[
+            "run",
+            "--view",
+            "--view-port",
+            &port,
+            "--layout",
+            TINY,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "the port is in use; choose another with --view-port",
+    );
+    let record = temp("view-port.jsonl");
+    stdout(&[
+        "play",
+        "--layout",
+        TINY,
+        "--ticks",
+        "1",
+        "--out",
+        record.to_str().unwrap(),
+        "--force",
+    ]);
+    rejected_with(
+        &["view", record.to_str().unwrap(), "--port", &port],
+        "the port is in use; choose another with --port",
+    );
+}
+
 #[test]
 fn cleaning_a_run_that_left_nothing_says_so() {
     let prefix = format!("lsmdp_no_run_{}", std::process::id());
@@ -236,4 +377,35 @@ fn cleaning_a_run_that_left_nothing_says_so() {
         &["clean", &prefix],
         &format!("no run has files under bus prefix {prefix}"),
     );
+}
+
+/// `lsmdp launch FILE --set KEY=VALUE` is checked as the file's own value
+/// would be: a bad one is one line naming the `--set`, exit 2, before any
+/// process starts.
+#[test]
+fn launch_refuses_bad_overrides_naming_them() {
+    let out = temp("never-launched");
+    let dir = out.to_str().unwrap();
+    let launch = |set: &'static str| ["launch", "examples/default.toml", "--set", set, "--out", dir];
+    rejected_with(
+        &launch("episode.tiks=3"),
+        "--set episode.tiks=3: unknown field `tiks`, expected one of",
+    );
+    rejected_with(
+        &launch("episode.ticks=many"),
+        "--set episode.ticks=many: invalid type: string \"many\", expected u32",
+    );
+    rejected_with(
+        &launch("episode.ticks=0"),
+        "--set episode.ticks=0: episode.ticks must be at least 1",
+    );
+    rejected_with(
+        &launch("process.blue.kind=human"),
+        "--set process.blue.kind=human: no one [[process]] is named `blue`",
+    );
+    rejected_with(
+        &launch("episode.ticks"),
+        "invalid value 'episode.ticks' for '--set <KEY=VALUE>': write KEY=VALUE",
+    );
+    assert!(!out.exists(), "a refused launch made its folder");
 }

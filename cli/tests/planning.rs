@@ -28,6 +28,13 @@ fn play_writes_a_complete_record_identical_for_any_thread_count() {
             3,
             "{printed}"
         );
+        // The first tick's cold solves are announced before it, with their count.
+        let lines: Vec<&str> = printed.lines().collect();
+        let cold = lines
+            .iter()
+            .position(|l| l.starts_with("first tick: the robots solve every hypothesis cold, 146 solve requests"));
+        let first = lines.iter().position(|l| l.starts_with("tick   0"));
+        assert!(cold.is_some() && cold < first, "{printed}");
         records.push(std::fs::read_to_string(&out).unwrap());
     }
     assert_eq!(records[0], records[1], "the record depends on the thread count");

@@ -102,6 +102,23 @@ pub enum RecordingError {
         /// What loading the layout said.
         error: InputError,
     },
+    /// A layout given for the record that is not the one its header names.
+    #[error(
+        "{}: played on layout {header} ({header_size}); --layout {} is another ({given_size})",
+        .path.display(), .given.display()
+    )]
+    OtherLayout {
+        /// The record's path.
+        path: PathBuf,
+        /// The layout its header names.
+        header: String,
+        /// That layout's width x height.
+        header_size: String,
+        /// The layout given.
+        given: PathBuf,
+        /// Its width x height.
+        given_size: String,
+    },
     /// A state that does not fit the layout.
     #[error("{path}:{line}: {error} on its layout")]
     OffLayout {
@@ -224,7 +241,23 @@ impl Recording {
     pub fn open(path: &Path, layout: Option<&Path>) -> Result<Recording, RecordingError> {
         let lines = RecordLines::read(path)?;
         let layout = match layout {
-            Some(p) => Layout::load(p).map_err(RecordingError::Layout)?,
+            Some(given) => {
+                let layout = Layout::load(given).map_err(RecordingError::Layout)?;
+                // Where the header's own layout can be found, one given must be it.
+                if let Ok(named) = header_layout(&lines.header, path)
+                    && named.fingerprint() != layout.fingerprint()
+                {
+                    let size = |l: &Layout| format!("{}x{}", l.width(), l.height());
+                    return Err(RecordingError::OtherLayout {
+                        path: path.to_path_buf(),
+                        header: lines.header.layout.clone(),
+                        header_size: size(&named),
+                        given: given.to_path_buf(),
+                        given_size: size(&layout),
+                    });
+                }
+                layout
+            }
             None => header_layout(&lines.header, path)?,
         };
         for (k, tick) in lines.ticks.iter().enumerate() {

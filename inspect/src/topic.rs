@@ -1,11 +1,13 @@
 //! `lsmdp topic echo` and `lsmdp topic hz`: a subscriber to one topic of a
-//! live run, printing its messages (as Rust values or JSON lines) or their
+//! live run, printing its messages (one JSON object a line) or their
 //! rate. Like the viewer it only subscribes, so it cannot slow the run.
 
 use std::time::{Duration, Instant};
 
 use bus_schemas::introspect::{Topic, run_is_live};
-use bus_schemas::{ActionMsg, Bus, Command, FALLBACK_POLL, Hello, SolverStatsMsg, Sub, Telemetry, WorldState};
+use bus_schemas::{
+    ActionMsg, Bus, Command, FALLBACK_POLL, Hello, RunHeader, SolverStatsMsg, Sub, Telemetry, WorldState,
+};
 use serde_json::{Value, json};
 
 /// How long a run may show none of its own processes before we say it has ended.
@@ -14,6 +16,7 @@ const GONE_AFTER: Duration = Duration::from_secs(1);
 /// A subscriber to one topic.
 enum Tap {
     State(Sub<WorldState>),
+    Header(Sub<RunHeader>),
     Action(Sub<ActionMsg>),
     Telemetry(Sub<Telemetry>),
     Hello(Sub<Hello>),
@@ -38,18 +41,11 @@ pub enum TopicError {
     Receive(iceoryx2::port::ReceiveError),
 }
 
-/// One message: as JSON, and as its Rust value printed.
-pub struct Message {
-    /// The fields, by name.
-    pub json: Value,
-    /// `WorldState { schema: 3, tick: 4, … }`.
-    pub debug: String,
-}
-
 impl Tap {
     fn open(bus: &Bus, topic: Topic) -> Result<Tap, TopicError> {
         Ok(match topic {
             Topic::WorldState => Tap::State(bus.world_state_subscriber()?),
+            Topic::RunHeader => Tap::Header(bus.run_header_subscriber()?),
             Topic::Action(r) => Tap::Action(bus.action_subscriber(r)?),
             Topic::Telemetry(r) => Tap::Telemetry(bus.telemetry_subscriber(r)?),
             Topic::Hello => Tap::Hello(bus.hello_subscriber()?),
@@ -58,29 +54,27 @@ impl Tap {
         })
     }
 
-    /// The next message waiting, if any.
-    fn next(&self) -> Result<Option<Message>, TopicError> {
+    /// The next message waiting, if any, its fields by name.
+    fn next(&self) -> Result<Option<Value>, TopicError> {
         fn take<T: std::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend>(
             sub: &Sub<T>,
             json: fn(&T) -> Value,
-        ) -> Result<Option<Message>, TopicError> {
+        ) -> Result<Option<Value>, TopicError> {
             let sample = sub.receive().map_err(TopicError::Receive)?;
-            Ok(sample.map(|s| Message {
-                json: json(&s),
-                debug: format!("{:?}", *s),
-            }))
+            Ok(sample.map(|s| json(&s)))
         }
         match self {
             Tap::State(s) => take(s, state_json),
+            Tap::Header(s) => take(s, header_json),
             Tap::Action(s) => take(
                 s,
                 |m| json!({"schema": m.schema, "robot": m.robot, "tick": m.tick, "action": m.action}),
             ),
             Tap::Telemetry(s) => take(s, telemetry_json),
-            Tap::Hello(s) => take(
-                s,
-                |m| json!({"magic": m.magic, "schema": m.schema, "role": m.role, "robot": m.robot, "pid": m.pid}),
-            ),
+            Tap::Hello(s) => take(s, |m| {
+                json!({"magic": m.magic, "schema": m.schema, "role": m.role, "robot": m.robot, "pid": m.pid,
+                    "detail": m.detail()})
+            }),
             // The run's token stays with the run.
             Tap::Command(s) => take(s, |m| json!({"schema": m.schema, "command": m.command})),
             Tap::Stats(s) => take(s, stats_json),
@@ -91,6 +85,12 @@ impl Tap {
 fn state_json(m: &WorldState) -> Value {
     json!({"schema": m.schema, "tick": m.tick, "horizon": m.horizon, "state": m.state,
         "last_actions": m.last_actions, "defaulted": m.defaulted, "done": m.done})
+}
+
+fn header_json(m: &RunHeader) -> Value {
+    let record = m.record().map(|p| p.display().to_string());
+    json!({"schema": m.schema, "ticks": m.ticks, "seed": m.seed, "grid": m.grid, "cells": m.cells,
+        "record": record})
 }
 
 fn telemetry_json(m: &Telemetry) -> Value {
@@ -135,7 +135,7 @@ impl Subscription {
 
     /// The messages that came in the next moment; `None` once the run has
     /// ended (none of its own processes lives) or this process is asked to stop.
-    pub fn poll(&mut self) -> Result<Option<Vec<Message>>, TopicError> {
+    pub fn poll(&mut self) -> Result<Option<Vec<Value>>, TopicError> {
         if !self.bus.wait(FALLBACK_POLL) {
             return Ok(None);
         }

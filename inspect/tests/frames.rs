@@ -105,14 +105,23 @@ fn an_unknown_layout_or_a_state_off_the_layout_is_refused_with_the_file() {
     let path = dir.join("small.jsonl");
     std::fs::write(&path, &text).unwrap();
     assert!(Recording::open(&path, None).is_ok());
-    // The small world's cells do not all exist on the tiny one.
-    tick.next_state = [4, 4, 3, 4, 1, 2, 3, 2];
+    // A layout given that is not the header's is refused before any state is read.
+    let err = Recording::open(&path, Some(std::path::Path::new("tiny")))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        err,
+        format!(
+            "{}: played on layout small (5x5); --layout tiny is another (4x4)",
+            path.display()
+        )
+    );
+    // A cell the small world does not have.
+    tick.next_state = [9, 9, 3, 4, 1, 2, 3, 2];
     let off = serde_json::to_string(&recording.header).unwrap() + "\n" + &serde_json::to_string(&tick).unwrap() + "\n";
     let off_path = dir.join("off.jsonl");
     std::fs::write(&off_path, off).unwrap();
-    let err = Recording::open(&off_path, Some(std::path::Path::new("tiny")))
-        .unwrap_err()
-        .to_string();
+    let err = Recording::open(&off_path, None).unwrap_err().to_string();
     assert!(err.starts_with(&format!("{}:2: ", off_path.display())), "{err}");
     let mut header = recording.header.clone();
     header.layout = "no/such/layout.toml".into();

@@ -65,6 +65,22 @@ pub fn bad_input(message: impl std::fmt::Display) -> anyhow::Error {
     BadInput(message.to_string()).into()
 }
 
+/// Makes the folder a command writes into (`--out DIR`), or says which
+/// folder cannot be made and why, as bad input: the user chose the path.
+pub fn output_folder(dir: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| bad_input(format!("{}: cannot create the output folder: {e}", dir.display())))
+}
+
+/// `n` `thing`s, in English: "1 file", "3 files", "2 live processes".
+pub fn counted(n: usize, thing: &str) -> String {
+    match (n, thing.ends_with('s')) {
+        (1, _) => format!("1 {thing}"),
+        (_, true) => format!("{n} {thing}es"),
+        (_, false) => format!("{n} {thing}s"),
+    }
+}
+
 /// A run that failed after its input was accepted (a process died, a write failed): exit 1.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]

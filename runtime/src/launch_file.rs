@@ -1,6 +1,6 @@
 //! Launch files: which processes a run starts, their kinds and arguments, and
 //! how each is restarted. `lsmdp run` builds one from its flags; `lsmdp launch`
-//! reads one (see `examples/`).
+//! reads one (see `examples/`), with its values replaced by `--set` where asked.
 
 use std::path::{Path, PathBuf};
 
@@ -38,6 +38,20 @@ pub struct LaunchFile {
     /// The processes.
     #[serde(rename = "process")]
     pub processes: Vec<ProcessSpec>,
+    /// Where these values came from, so an error found later (a plan that
+    /// cannot be read) names what to fix.
+    #[serde(skip)]
+    pub origin: Origin,
+}
+
+/// Where a [`LaunchFile`]'s values came from.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Origin {
+    /// `lsmdp run`'s flags.
+    #[default]
+    Flags,
+    /// A launch file (`lsmdp launch FILE`), with its overrides.
+    File(PathBuf),
 }
 
 fn default_deadline() -> u64 {
@@ -193,6 +207,7 @@ impl LaunchFile {
             pruning,
             deadline_ms,
             zenoh_config: None,
+            origin: Origin::Flags,
             processes: vec![
                 process("solver", Kind::Solver, None, Restart::OnFailure),
                 process("world", Kind::World, None, Restart::OnFailure),
@@ -266,9 +281,53 @@ impl LaunchFile {
 
     /// Reads a launch file; relative paths in it are taken from its folder.
     pub fn load(path: &Path) -> Result<LaunchFile, InputError> {
+        LaunchFile::load_with(path, &[])
+    }
+
+    /// Reads a launch file with `overrides` (`lsmdp launch --set`) applied in
+    /// order, a later one winning, so a user need not copy a file to change
+    /// a value of it. Each override must give a value of the type the file's
+    /// key takes; the whole is then checked as a file is ([`LaunchFile::check`]).
+    /// A problem is the file's when the file alone has it, else the override's
+    /// after which the check never passed again. Paths in an override are
+    /// taken from the current folder, where it was typed.
+    pub fn load_with(path: &Path, overrides: &[Override]) -> Result<LaunchFile, InputError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| InputError::unreadable(&origin, &e))?;
-        let mut file: LaunchFile = toml::from_str(&text).map_err(|e| InputError::from_toml(&origin, &text, &e))?;
+        let mut file = LaunchFile::read(path, &origin)?;
+        let mut blame: Option<(Option<&Override>, LaunchProblem)> = file.check().err().map(|p| (None, p));
+        if !overrides.is_empty() {
+            let mut table = toml::Table::try_from(&file).map_err(|e| InputError {
+                origin: origin.clone(),
+                line: None,
+                problem: format!("cannot apply --set to it: {e}"),
+            })?;
+            for o in overrides {
+                file = o.apply(&mut table).map_err(|problem| o.refusal(problem))?;
+                match file.check() {
+                    Ok(()) => blame = None,
+                    Err(problem) if blame.is_none() => blame = Some((Some(o), problem)),
+                    Err(_) => {}
+                }
+            }
+        }
+        match blame {
+            None => Ok(LaunchFile {
+                origin: Origin::File(path.to_path_buf()),
+                ..file
+            }),
+            Some((Some(o), problem)) => Err(o.refusal(problem)),
+            Some((None, problem)) => Err(InputError {
+                origin,
+                line: None,
+                problem: problem.to_string(),
+            }),
+        }
+    }
+
+    /// The file at `path` as written, its paths anchored, not yet checked.
+    fn read(path: &Path, origin: &str) -> Result<LaunchFile, InputError> {
+        let text = std::fs::read_to_string(path).map_err(|e| InputError::unreadable(origin, &e))?;
+        let mut file: LaunchFile = toml::from_str(&text).map_err(|e| InputError::from_toml(origin, &text, &e))?;
         let dir = path.parent().unwrap_or(Path::new(""));
         let anchor = |p: &mut Option<PathBuf>| {
             if let Some(p) = p.as_mut().filter(|p| p.is_relative()) {
@@ -283,11 +342,6 @@ impl LaunchFile {
         for p in &mut file.processes {
             anchor(&mut p.plan);
         }
-        file.check().map_err(|problem| InputError {
-            origin,
-            line: None,
-            problem: problem.to_string(),
-        })?;
         Ok(file)
     }
 
@@ -434,6 +488,143 @@ impl LaunchFile {
         }
         Ok(())
     }
+}
+
+/// One `--set KEY=VALUE` of `lsmdp launch`: a value of the launch file
+/// replaced from the command line, as `ros2 launch` takes arguments. `KEY` is
+/// the value's dotted path in the file (`episode.ticks`, `planner.tol`), a
+/// `[[process]]` picked by its name (`process.red.kind`); `VALUE` is read as
+/// TOML (`20`, `[1, 0]`, `true`), or else taken as a string (`tiny`).
+#[derive(Clone, Debug)]
+pub struct Override {
+    /// As typed, for errors.
+    text: String,
+    /// The path, one name a step.
+    key: Vec<String>,
+    /// The value it gets.
+    value: toml::Value,
+}
+
+impl Override {
+    /// Parses `KEY=VALUE`, as `--set` takes it.
+    pub fn parse(text: &str) -> Result<Override, OverrideError> {
+        let (key, value) = text.split_once('=').ok_or(OverrideError::NoEquals)?;
+        let names: Vec<String> = key.split('.').map(str::to_string).collect();
+        let bare = |name: &String| {
+            !name.is_empty()
+                && name
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        };
+        if !names.iter().all(bare) {
+            return Err(OverrideError::Key(key.to_string()));
+        }
+        Ok(Override {
+            text: text.to_string(),
+            key: names,
+            value: value
+                .parse::<toml::Value>()
+                .unwrap_or_else(|_| toml::Value::String(value.to_string())),
+        })
+    }
+
+    /// Puts the value into `table` (a launch file as TOML) and reads the file
+    /// it then is.
+    fn apply(&self, table: &mut toml::Table) -> Result<LaunchFile, SetProblem> {
+        set_in(table, &self.key, self.value.clone())?;
+        table
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| SetProblem::Value(e.message().trim().replace('\n', " ")))
+    }
+
+    /// An error of this override, naming it.
+    fn refusal(&self, problem: impl std::fmt::Display) -> InputError {
+        InputError {
+            origin: format!("--set {}", self.text),
+            line: None,
+            problem: problem.to_string(),
+        }
+    }
+}
+
+/// Sets the value at `keys` in `table`, making the tables on the way that
+/// are missing; an array of tables (`process`) is stepped into by the
+/// `name` of one of them.
+fn set_in(table: &mut toml::Table, keys: &[String], value: toml::Value) -> Result<(), SetProblem> {
+    let Some((key, rest)) = keys.split_first() else {
+        return Ok(());
+    };
+    if rest.is_empty() {
+        table.insert(key.clone(), value);
+        return Ok(());
+    }
+    let slot = table
+        .entry(key.clone())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    match slot {
+        toml::Value::Table(inner) => set_in(inner, rest, value),
+        toml::Value::Array(items) if items.iter().all(toml::Value::is_table) => {
+            let Some((name, rest)) = rest.split_first() else {
+                return Ok(());
+            };
+            let names: Vec<String> = items
+                .iter()
+                .filter_map(|item| item.get("name").and_then(toml::Value::as_str))
+                .map(str::to_string)
+                .collect();
+            let mut named = items
+                .iter_mut()
+                .filter(|item| item.get("name").and_then(toml::Value::as_str) == Some(name.as_str()));
+            let (Some(item), None) = (named.next(), named.next()) else {
+                return Err(SetProblem::NoItem {
+                    array: key.clone(),
+                    name: name.clone(),
+                    names: names.join(", "),
+                });
+            };
+            match item {
+                toml::Value::Table(inner) if !rest.is_empty() => set_in(inner, rest, value),
+                item => {
+                    *item = value;
+                    Ok(())
+                }
+            }
+        }
+        _ => Err(SetProblem::NotATable(key.clone())),
+    }
+}
+
+/// A `--set` that is not `KEY=VALUE`.
+#[derive(Debug, thiserror::Error)]
+pub enum OverrideError {
+    /// No `=` in it.
+    #[error("write KEY=VALUE, such as episode.ticks=20")]
+    NoEquals,
+    /// A key that is not a dotted path of names.
+    #[error("`{0}` is not a key: names of letters, digits, `_` or `-` joined by dots, such as process.red.kind")]
+    Key(String),
+}
+
+/// Why an override could not be applied to its launch file.
+#[derive(Debug, thiserror::Error)]
+enum SetProblem {
+    /// A path through a value that is no table.
+    #[error("`{0}` is a value, not a table of keys")]
+    NotATable(String),
+    /// An array of tables with no one (or more than one) of that name.
+    #[error("no one [[{array}]] is named `{name}` (the file's are named {names})")]
+    NoItem {
+        /// The array's key.
+        array: String,
+        /// The name asked for.
+        name: String,
+        /// The names there are.
+        names: String,
+    },
+    /// A value the file's key does not take, or a key it does not have.
+    #[error("{0}")]
+    Value(String),
 }
 
 /// Why a launch file, or the flags standing for one, cannot be run: found by

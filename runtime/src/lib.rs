@@ -5,6 +5,7 @@
 //! processes (`process`), the restart policy (`restart`), the terminal's
 //! lines (`console`, `terminal`).
 
+pub mod cold_start;
 mod command_line;
 pub mod console;
 pub mod launch_file;

@@ -5,11 +5,13 @@
 
 use std::fs::File;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use bus_schemas::{HostEvent, HostReport, Sub, Telemetry, WorldState};
 use world::entity::ROBOT_NAMES;
 
+use crate::cold_start::ColdStart;
 use crate::console::emit;
 use crate::launch_file::{Kind, LaunchFile};
 use crate::supervisor::{Listeners, Watch};
@@ -30,6 +32,11 @@ impl Console {
         Ok(Console { file: Some(log) })
     }
 
+    /// Lines go to a terminal (not a file), so a progress bar may share it.
+    pub(crate) fn is_terminal(&self) -> bool {
+        self.file.is_none() && crate::cold_start::on_terminal()
+    }
+
     pub(crate) fn say(&mut self, text: &str) -> std::io::Result<()> {
         use std::io::Write;
         match &mut self.file {
@@ -40,9 +47,11 @@ impl Console {
 }
 
 /// The per-tick lines: a tick is shown once both robots' beliefs after it
-/// have arrived, or the next tick has begun without them.
-#[derive(Default)]
+/// have arrived, or the next tick has begun without them; before the first,
+/// the first tick's cold solves.
 pub(crate) struct Progress {
+    /// The first tick's solves, shown until the world has moved past it.
+    cold: Option<ColdStart>,
     /// The world state that closed the tick waiting to be shown.
     waiting: Option<WorldState>,
     /// Beliefs by the tick they took in, until that tick is shown.
@@ -50,12 +59,33 @@ pub(crate) struct Progress {
 }
 
 impl Progress {
+    /// The lines of a run whose social robots here make `cold_solves`
+    /// requests at the first tick (0: nothing to show before it).
+    pub(crate) fn new(cold_solves: u64, console: &mut Console) -> anyhow::Result<Progress> {
+        let cold = (cold_solves > 0).then(|| ColdStart::new(cold_solves, console.is_terminal()));
+        if let Some(c) = &cold {
+            console.say(&c.opening())?;
+        }
+        Ok(Progress {
+            cold,
+            waiting: None,
+            beliefs: Default::default(),
+        })
+    }
+
     pub(crate) fn take_in(
         &mut self,
         ears: &Listeners,
         console: &mut Console,
         watch: &mut dyn Watch,
     ) -> anyhow::Result<()> {
+        let mut answered = None;
+        while let Some(stats) = ears.stats.receive()? {
+            answered = Some(stats.requests);
+        }
+        if let Some(line) = self.cold.as_mut().and_then(|c| c.answered(answered)) {
+            console.say(&line)?;
+        }
         for (r, sub) in ears.telemetry.iter().enumerate() {
             while let Some(t) = sub.receive()? {
                 watch.telemetry(r, &t);
@@ -63,6 +93,11 @@ impl Progress {
             }
         }
         while let Some(s) = ears.states.receive()? {
+            if s.tick > 0
+                && let Some(cold) = self.cold.take()
+            {
+                cold.finish();
+            }
             watch.state(&s);
             self.flush(console)?;
             self.waiting = (s.tick > 0).then_some(*s);
@@ -99,6 +134,51 @@ impl Progress {
         }
         line.push('\n');
         Ok(console.say(&line)?)
+    }
+}
+
+/// While a run waits for its bridge to solver hosts: says that no solver
+/// host has answered yet, after [`Unanswered::FIRST`] of silence and then
+/// every [`Unanswered::AGAIN`], until one answers (serves or refuses).
+pub(crate) struct Unanswered<'e> {
+    /// The endpoints named (`--solver`).
+    endpoints: &'e str,
+    since: Instant,
+    said: Option<Instant>,
+    answered: bool,
+}
+
+impl<'e> Unanswered<'e> {
+    const FIRST: Duration = Duration::from_secs(2);
+    const AGAIN: Duration = Duration::from_secs(10);
+
+    pub(crate) fn new(endpoints: &'e str) -> Unanswered<'e> {
+        Unanswered {
+            endpoints,
+            since: Instant::now(),
+            said: None,
+            answered: false,
+        }
+    }
+
+    /// Takes in the host `events` reported since the last call, and says the
+    /// silence when it is time to.
+    pub(crate) fn heard(&mut self, events: &[HostEvent], console: &mut Console) -> anyhow::Result<()> {
+        self.answered |= events
+            .iter()
+            .any(|e| [HostEvent::Joined, HostEvent::Refused, HostEvent::Lost].contains(e));
+        let due = match self.said {
+            None => self.since.elapsed() >= Self::FIRST,
+            Some(at) => at.elapsed() >= Self::AGAIN,
+        };
+        if self.answered || !due {
+            return Ok(());
+        }
+        self.said = Some(Instant::now());
+        Ok(console.say(&format!(
+            "lsmdp run: no solver host answers at {} (is `lsmdp serve solver` running there?); retrying\n",
+            self.endpoints
+        ))?)
     }
 }
 
@@ -142,7 +222,10 @@ pub(crate) fn report_hosts(reports: &Sub<HostReport>, console: &mut Console) -> 
                 r.name(),
                 r.clients
             ),
-            HostEvent::Refused => format!("solver host {} refused (see bridge.log)", r.name()),
+            HostEvent::Refused => format!(
+                "solver host {} and this run refused each other (see bridge.log); the run goes on with the other hosts named",
+                r.name()
+            ),
         };
         console.say(&format!("lsmdp run: {line}\n"))?;
     }

@@ -165,7 +165,7 @@ enum Served {
 
 /// Serves runs one after another until Ctrl-C.
 pub fn serve(args: &RobotHostArgs) -> anyhow::Result<ExitCode> {
-    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+    crate::console::output_folder(&args.out)?;
     let bin_dir = bin_dir()?;
     loop {
         let prefix = fresh_prefix();

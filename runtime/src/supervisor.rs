@@ -7,18 +7,20 @@
 
 use std::path::Path;
 
-use anyhow::{Context, anyhow, bail};
+use anyhow::{anyhow, bail};
 use bus_schemas::Hello;
-use bus_schemas::{Bus, Command as BusCommand, CommandKind, HostEvent, HostReport, Role, Sub, Telemetry, WorldState};
+use bus_schemas::{
+    Bus, Command as BusCommand, CommandKind, HostEvent, HostReport, Role, SolverStatsMsg, Sub, Telemetry, WorldState,
+};
 
 use crate::command_line::{arguments, zenoh_config_flag};
 use crate::console::bad_input;
-use crate::launch_file::{Kind, LaunchFile, ProcessSpec, Restart};
+use crate::launch_file::{Kind, LaunchFile, Origin, ProcessSpec, Restart};
 use crate::process::{
     Managed, READY_TIMEOUT, RunCommands, Starting, await_hellos, bin_dir, describe, fresh_prefix, last_log_line,
-    log_path,
+    log_path, spawn,
 };
-use crate::progress::{Console, Progress, report_hosts};
+use crate::progress::{Console, Progress, Unanswered, report_hosts};
 use crate::restart::{Decision, Exit};
 
 /// How a run ended.
@@ -39,6 +41,8 @@ pub(crate) struct Listeners {
     pub hosts: Sub<HostReport>,
     pub states: Sub<WorldState>,
     pub telemetry: [Sub<Telemetry>; 2],
+    /// The solver's counters: the first tick's requests answered so far.
+    pub stats: Sub<SolverStatsMsg>,
 }
 
 impl Listeners {
@@ -49,6 +53,7 @@ impl Listeners {
             hosts: bus.host_report_subscriber()?,
             states: bus.world_state_subscriber()?,
             telemetry: [bus.telemetry_subscriber(0)?, bus.telemetry_subscriber(1)?],
+            stats: bus.stats_subscriber()?,
         })
     }
 }
@@ -71,7 +76,7 @@ impl Watch for () {
 /// a fresh one), showing `watch` what passes.
 pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn Watch) -> anyhow::Result<Ending> {
     let episode = accepted(file)?;
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the run folder", out.display()))?;
+    crate::console::output_folder(out)?;
     let prefix = prefix.map_or_else(fresh_prefix, String::from);
     let bus = join_unused(&prefix)?;
     let listeners = Listeners::on(&bus)?;
@@ -88,6 +93,7 @@ pub fn run(file: &LaunchFile, out: &Path, prefix: Option<&str>, watch: &mut dyn 
         out.display()
     ))?;
     let run = Run {
+        cold_solves: cold_solves(file, &episode),
         console: &mut console,
         bus: &bus,
         listeners: &listeners,
@@ -115,10 +121,26 @@ fn accepted(file: &LaunchFile) -> anyhow::Result<world::ResolvedEpisode> {
         )));
     }
     let episode = file.episode.resolve().map_err(bad_input)?;
-    for plan in file.processes.iter().filter_map(|p| p.plan.as_deref()) {
-        agents::Plan::load(plan, &episode.layout)?;
+    for p in &file.processes {
+        let Some(plan) = p.plan.as_deref() else { continue };
+        agents::Plan::load(plan, &episode.layout).map_err(|e| match &file.origin {
+            Origin::File(path) => bad_input(format!("{}: process {}: {e}", path.display(), p.name)),
+            Origin::Flags => bad_input(format!("--{}-plan: {e}", p.name)),
+        })?;
     }
     Ok(episode)
+}
+
+/// The solve requests the first tick makes of this host's solver: those of
+/// every social robot not on a robot host.
+fn cold_solves(file: &LaunchFile, episode: &world::ResolvedEpisode) -> u64 {
+    let config = file.planner.config(Some(&file.pruning));
+    file.processes
+        .iter()
+        .filter(|p| p.kind == Kind::Social && p.host.is_none())
+        .filter_map(|p| p.robot_played())
+        .map(|r| agents::SocialRobot::new(r, episode.scenario.robots[r].clone(), config).solves_next_plan() as u64)
+        .sum()
 }
 
 /// Joins bus `prefix` as the launcher, refusing one where another run's
@@ -126,7 +148,10 @@ fn accepted(file: &LaunchFile) -> anyhow::Result<world::ResolvedEpisode> {
 fn join_unused(prefix: &str) -> anyhow::Result<Bus> {
     let reclaimed = Bus::reclaim_dead_runs();
     if reclaimed > 0 {
-        eprintln!("lsmdp run: removed {reclaimed} shared-memory files that runs killed earlier left behind");
+        eprintln!(
+            "lsmdp run: removed {} that runs killed earlier left behind",
+            crate::console::counted(reclaimed, "shared-memory file")
+        );
     }
     let bus = Bus::join(prefix, "launcher")?;
     bus.cleanup_dead_nodes();
@@ -239,6 +264,8 @@ struct Run<'a> {
     commands: &'a RunCommands<'a>,
     out: &'a Path,
     remote: Vec<RemoteRobot>,
+    /// The first tick's solve requests of the social robots on this host.
+    cold_solves: u64,
 }
 
 impl Run<'_> {
@@ -247,11 +274,14 @@ impl Run<'_> {
     fn supervise(mut self, managed: &mut [Managed], watch: &mut dyn Watch) -> anyhow::Result<Ending> {
         let bin_dir = bin_dir()?;
         for m in managed.iter_mut() {
-            m.start(&bin_dir, self.out, self.commands.token, self.bus, &self.listeners.hello)?;
+            match m.spec.kind == Kind::Solver && m.spec.host.is_some() {
+                true => self.start_remote_solver(m, &bin_dir)?,
+                false => m.start(&bin_dir, self.out, self.commands.token, self.bus, &self.listeners.hello)?,
+            }
         }
         self.await_remote_robots(managed)?;
         self.commands.send(CommandKind::Start)?;
-        let mut progress = Progress::default();
+        let mut progress = Progress::new(self.cold_solves, self.console)?;
         let mut stayed = [false; 2];
         loop {
             if !self.bus.wait(bus_schemas::FALLBACK_POLL) {
@@ -271,6 +301,33 @@ impl Run<'_> {
                 self.after_exit(m, status, &bin_dir)?;
             }
         }
+    }
+
+    /// Starts the bridge to the run's solver hosts (`lsmdp-bridge run`) and
+    /// waits for its hello, which comes once a host serves: says meanwhile
+    /// what it finds of the hosts, and when none has answered yet. A host's
+    /// refusal ends the bridge, and so the wait, at once, with its reason.
+    fn start_remote_solver(&mut self, m: &mut Managed, bin_dir: &Path) -> anyhow::Result<()> {
+        spawn(m, bin_dir, self.out, self.commands.token)?;
+        let log = log_path(self.out, &m.spec);
+        let starting = Starting {
+            name: &m.spec.name,
+            role: Role::Solver,
+            robot: 0,
+            log: Some(&log),
+        };
+        let child = m
+            .child
+            .as_mut()
+            .ok_or_else(|| anyhow!("{} was not started", m.spec.name))?;
+        let mut silence = Unanswered::new(m.spec.host.as_deref().unwrap_or_default());
+        let (listeners, console) = (self.listeners, &mut *self.console);
+        let mut heard = || -> anyhow::Result<()> {
+            let events = report_hosts(&listeners.hosts, console)?;
+            silence.heard(&events, console)
+        };
+        let awaited = std::slice::from_ref(&starting);
+        await_hellos(self.bus, &listeners.hello, child, awaited, READY_TIMEOUT, &mut heard).map(drop)
     }
 
     /// Says which robots on robot hosts their hosts gave up on (once each).

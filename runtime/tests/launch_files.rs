@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use agents::Plan;
-use runtime::launch_file::{HUMAN_DEADLINE_MS, Kind, LaunchFile};
+use runtime::launch_file::{HUMAN_DEADLINE_MS, Kind, LaunchFile, Override};
 
 fn examples() -> Vec<std::path::PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples");
@@ -180,4 +180,109 @@ fn solvers_on_other_hosts_are_checked() {
     );
     let bad = file(robot("y", "social", 0, "b:7448") + &robot("r", "social", 1, "tcp/c:7448")).unwrap_err();
     assert!(bad.contains("process y: host `b:7448`"), "{bad}");
+}
+
+/// `lsmdp launch --set`s, parsed as the flag parses them.
+fn overrides(texts: &[&str]) -> Vec<Override> {
+    texts.iter().map(|t| Override::parse(t).unwrap()).collect()
+}
+
+fn example(name: &str) -> std::path::PathBuf {
+    examples().into_iter().find(|p| p.ends_with(name)).unwrap()
+}
+
+#[test]
+fn an_override_that_changes_nothing_gives_the_file_as_loaded() {
+    for path in examples() {
+        let file = LaunchFile::load(&path).unwrap();
+        let same = format!("episode.seed={}", file.episode.seed);
+        let with = LaunchFile::load_with(&path, &overrides(&[&same])).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(with, file, "{}", path.display());
+    }
+}
+
+#[test]
+fn overrides_replace_the_files_values_and_a_later_one_wins() {
+    let path = example("default.toml");
+    let set = overrides(&[
+        "episode.ticks=20",
+        "episode.layout=tiny",
+        "episode.levels=[1, 0]",
+        "episode.ticks=7",
+        "planner.tol=1e-3",
+        "process.red.kind=scripted",
+        "process.red.plan=examples/plans/water-to-tree.toml",
+        "process.yellow.deadline_ms=5000",
+    ]);
+    let file = LaunchFile::load_with(&path, &set).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(file.episode.ticks, Some(7));
+    assert_eq!(file.episode.layout.as_deref(), Some(Path::new("tiny")));
+    assert_eq!(file.episode.levels, Some([1, 0]));
+    assert_eq!(file.planner.tol, 1e-3);
+    let red = file.processes.iter().find(|p| p.name == "red").unwrap();
+    assert_eq!(red.kind, Kind::Scripted);
+    // A path typed on the command line is the current folder's, not the file's.
+    assert_eq!(
+        red.plan.as_deref(),
+        Some(Path::new("examples/plans/water-to-tree.toml"))
+    );
+    assert_eq!(file.robot_deadline_ms(0), 5000);
+    // The file's own paths stay anchored at its folder.
+    let scripted = LaunchFile::load_with(&example("scripted-red.toml"), &overrides(&["episode.ticks=3"])).unwrap();
+    let plan = scripted.processes.iter().find_map(|p| p.plan.clone()).unwrap();
+    assert!(
+        plan.ends_with("examples/plans/water-to-tree.toml") && plan.exists(),
+        "{}",
+        plan.display()
+    );
+}
+
+#[test]
+fn bad_overrides_are_refused_naming_the_set() {
+    let path = example("default.toml");
+    let refused = |texts: &[&str]| LaunchFile::load_with(&path, &overrides(texts)).unwrap_err().to_string();
+    let cases: [(&[&str], &str); 8] = [
+        (&["episode.tiks=3"], "--set episode.tiks=3: unknown field `tiks`"),
+        (&["speed=3"], "--set speed=3: unknown field `speed`"),
+        (
+            &["episode.ticks=many"],
+            "--set episode.ticks=many: invalid type: string \"many\"",
+        ),
+        (&["episode.ticks=-5"], "--set episode.ticks=-5: "),
+        (
+            &["episode.ticks=0"],
+            "--set episode.ticks=0: episode.ticks must be at least 1",
+        ),
+        (&["planner.tol=-1"], "--set planner.tol=-1: "),
+        (
+            &["deadline_ms.x=1"],
+            "--set deadline_ms.x=1: `deadline_ms` is a value, not a table",
+        ),
+        (
+            &["process.blue.kind=social"],
+            "--set process.blue.kind=social: no one [[process]] is named `blue` (the file's are named solver, world, yellow, red)",
+        ),
+    ];
+    for (texts, expected) in cases {
+        let err = refused(texts);
+        assert!(err.starts_with(expected), "{texts:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{texts:?}: {err}");
+    }
+    // The check sees all the overrides: a scripted robot without its plan is
+    // refused, and the override that made it so is named, not a later one.
+    assert_eq!(
+        refused(&["process.red.kind=scripted", "episode.ticks=5"]),
+        "--set process.red.kind=scripted: process red: a scripted robot, and only one, has a plan"
+    );
+    // A later override can mend what an earlier one broke.
+    assert!(LaunchFile::load_with(&path, &overrides(&["episode.ticks=0", "episode.ticks=2"])).is_ok());
+    for (text, expected) in [
+        ("episode.ticks", "write KEY=VALUE"),
+        ("episode..ticks=2", "`episode..ticks` is not a key"),
+        ("=2", "`` is not a key"),
+        ("episode.ticks =2", "`episode.ticks ` is not a key"),
+    ] {
+        let err = Override::parse(text).unwrap_err().to_string();
+        assert!(err.starts_with(expected), "{text}: {err}");
+    }
 }

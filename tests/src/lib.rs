@@ -148,7 +148,24 @@ impl Watcher {
     }
 }
 
-/// SIGKILL, as a user's `kill -9` would send it.
+/// Stops `child` as a user would, so a failing test leaves no process or
+/// shared memory behind: Ctrl-C first (a launcher stops its run's
+/// processes, a player removes its bus), SIGKILL after 10 s.
+pub fn stop_gently(child: &mut Child) {
+    if matches!(child.try_wait(), Ok(Some(_))) {
+        return; // reaped: its pid may be another process's now
+    }
+    // Not `kill`: a drop must not panic, even where the signal finds no one.
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let started = Instant::now();
+    while child.try_wait().ok().flatten().is_none() && started.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+/// Sends `signal` (`-9`, `-INT`, ...) to `pid`, as a user's `kill` would.
 pub fn kill(pid: u32, signal: &str) {
     let status = Command::new("kill")
         .args([signal, &pid.to_string()])

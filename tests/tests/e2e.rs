@@ -62,6 +62,20 @@ fn two_runs_at_once_each_equal_play() {
             "{}",
             stdout(&o)
         );
+        // Before the first tick: what it solves cold, counted from the robots' levels.
+        let cold = match *levels {
+            "1,0" => "50 solve requests",
+            _ => "146 solve requests",
+        };
+        let printed = stdout(&o);
+        let lines: Vec<&str> = printed.lines().collect();
+        let said = lines
+            .iter()
+            .position(|l| l.starts_with("first tick: the robots solve every hypothesis cold, ") && l.contains(cold));
+        assert!(
+            said.is_some() && said < lines.iter().position(|l| l.starts_with("tick   0")),
+            "{printed}"
+        );
         let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
         assert_eq!(ticks(&record).len(), 10);
         let play = play_record(
@@ -461,6 +475,41 @@ fn launch_files_run_and_bad_ones_are_refused() {
             "{value}: a process was started"
         );
     }
+}
+
+/// `lsmdp launch FILE --set ...` runs the file with those values replaced
+/// (a later `--set` winning): the shipped default episode, on the tiny world,
+/// at levels 1 and 0, three ticks long.
+#[test]
+fn launch_overrides_change_what_runs() {
+    let dir = scratch("launch-set");
+    let out = dir.join("run");
+    let prefix = prefix("launchset");
+    let mut args = vec![
+        "launch",
+        "examples/default.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--prefix",
+        &prefix,
+    ];
+    for set in [
+        "episode.layout=tiny",
+        "episode.ticks=9",
+        "episode.levels=[1, 0]",
+        "episode.fixed_length=true",
+        "episode.ticks=3",
+    ] {
+        args.extend(["--set", set]);
+    }
+    let o = lsmdp(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
+    let header: serde_json::Value = serde_json::from_str(record.lines().next().unwrap()).unwrap();
+    assert_eq!(header["layout"], "tiny", "{header}");
+    assert_eq!(header["ticks"], 3, "{header}");
+    assert_eq!(header["levels"], serde_json::json!([1, 0]), "{header}");
+    assert_eq!(ticks(&record).len(), 3);
 }
 
 #[test]

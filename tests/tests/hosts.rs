@@ -5,95 +5,105 @@
 //! `lsmdp play` records.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use bus_schemas::Role;
 use lsmdp_tests::*;
 
 const TINY: &str = "scenarios/layouts/tiny.toml";
+const SMALL: &str = "scenarios/layouts/small.toml";
 
-/// A solver host started by the test: `lsmdp serve solver`, its output in a file.
+/// A solver host started by the test: `lsmdp serve solver`, in a process
+/// group of its own (its bridge and solvers with it), its output in a file.
 struct SolverHost {
     child: Child,
     endpoint: String,
-    /// Its solver's and bridge's pids, from their hellos.
-    solver: u32,
-    bridge: u32,
     output: PathBuf,
 }
 
 impl SolverHost {
-    /// Starts a host of `layout` listening on a free loopback port; waits until it serves.
-    fn start(dir: &Path, name: &str, layout: &str) -> SolverHost {
-        SolverHost::start_at(dir, name, layout, &format!("tcp/127.0.0.1:{}", free_port()), &[])
+    /// Starts a host (of `layout` only, when given) listening on a free
+    /// loopback port, with `flags` (`--memory-mib`, ...); waits until it serves.
+    fn start(dir: &Path, name: &str, layout: Option<&str>, flags: &[&str]) -> SolverHost {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        SolverHost::start_at(dir, name, layout, flags, &endpoint, &[])
     }
 
     /// Starts a host listening on `endpoint`, run under `wrapper` (such as `ip netns exec NS`).
-    fn start_at(dir: &Path, name: &str, layout: &str, endpoint: &str, wrapper: &[&str]) -> SolverHost {
+    fn start_at(
+        dir: &Path,
+        name: &str,
+        layout: Option<&str>,
+        flags: &[&str],
+        endpoint: &str,
+        wrapper: &[&str],
+    ) -> SolverHost {
+        use std::os::unix::process::CommandExt;
         let host_prefix = prefix(name);
-        let mut watcher = Watcher::join(&host_prefix);
         let output = dir.join(format!("{name}.out"));
         let file = std::fs::File::create(&output).unwrap();
-        let args = [
+        let mut args = vec![
             "serve",
             "solver",
             "--listen",
             endpoint,
             "--name",
             name,
-            "--layout",
-            layout,
             "--backend",
             "cpu",
             "--prefix",
             &host_prefix,
         ];
-        let mut child = wrapped(wrapper, &args)
+        if let Some(layout) = layout {
+            args.extend(["--layout", layout]);
+        }
+        args.extend_from_slice(flags);
+        let child = wrapped(wrapper, &args)
             .stdin(Stdio::null())
             .stdout(file.try_clone().unwrap())
             .stderr(file)
+            .process_group(0)
             .spawn()
             .expect("lsmdp serve starts");
-        // Serving once its solver and bridge have said hello; a host that
-        // ends first fails the test at once.
+        let mut host = SolverHost {
+            child,
+            endpoint: endpoint.to_string(),
+            output,
+        };
+        // Serving once it says so (its bridge listens); a host that ends
+        // first fails the test at once.
         let started = Instant::now();
-        let (mut solver, mut bridge) = (None, None);
-        while solver.is_none() || bridge.is_none() {
-            solver = solver.or_else(|| watcher.next_hello(Role::Solver, 0));
-            bridge = bridge.or_else(|| watcher.next_hello(Role::Bridge, 0));
-            if let Ok(Some(status)) = child.try_wait() {
-                let said = std::fs::read_to_string(&output).unwrap_or_default();
-                panic!("the solver host {name} {status} before it served: {said}");
+        while !host.said().contains("lsmdp serve solver: serving on") {
+            if let Ok(Some(status)) = host.child.try_wait() {
+                panic!("the solver host {name} {status} before it served: {}", host.said());
             }
             assert!(started.elapsed() < LONG, "the solver host {name} did not start");
             std::thread::sleep(Duration::from_millis(20));
         }
-        let (solver, bridge) = (solver.unwrap(), bridge.unwrap());
-        SolverHost {
-            child,
-            endpoint: endpoint.to_string(),
-            solver,
-            bridge,
-            output,
-        }
+        host
     }
 
-    /// The host as a machine that dies: every process of it SIGKILLed at once.
+    /// What it printed so far.
+    fn said(&self) -> String {
+        std::fs::read_to_string(&self.output).unwrap_or_default()
+    }
+
+    /// The host as a machine that dies: its whole process group SIGKILLed at once.
     fn crash(mut self) {
-        for pid in [self.bridge, self.solver, self.child.id()] {
-            kill(pid, "-KILL");
-        }
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &format!("-{}", self.child.id())])
+            .status();
         let _ = self.child.wait();
     }
 
     /// Ctrl-C, and its output.
     fn stop(mut self) -> String {
         self.interrupt();
-        std::fs::read_to_string(&self.output).unwrap_or_default()
+        self.said()
     }
 
-    /// Ctrl-C, as a user ends a host; SIGKILL if it has not ended in 10 s.
+    /// Ctrl-C, as a user ends a host; its group SIGKILLed if it has not ended in 10 s.
     fn interrupt(&mut self) {
         if !matches!(self.child.try_wait(), Ok(None)) {
             return;
@@ -103,7 +113,10 @@ impl SolverHost {
         while Instant::now() < deadline && matches!(self.child.try_wait(), Ok(None)) {
             std::thread::sleep(Duration::from_millis(20));
         }
-        let _ = self.child.kill();
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &format!("-{}", self.child.id())])
+            .stderr(Stdio::null())
+            .status();
         let _ = self.child.wait();
     }
 }
@@ -239,20 +252,135 @@ fn run_with(dir: &Path, name: &str, endpoints: &[&str], args: &[&str], wrapper: 
 }
 
 #[test]
-fn a_run_on_a_remote_solver_host_records_what_play_does() {
+fn a_solver_host_without_a_layout_serves_runs_of_any_layout() {
+    // One host, no --layout: the tiny world's run, then the small world's,
+    // each with a solver of its layout that the host starts when its run opens it.
     let dir = scratch("remote_solver");
-    let host = SolverHost::start(&dir, "hostone", TINY);
-    let episode = ["--layout", TINY, "--ticks", "12", "--fixed-length"];
-    let (out, printed) = run_with(&dir, "run", &[&host.endpoint], &episode, &[]);
-    assert!(
-        printed.contains("solver host hostone"),
-        "the launcher names its solver host: {printed}"
-    );
-    assert_same_as_play(&dir, &out, &episode, "a run on a remote solver");
-    // No local solver: the launcher started a bridge in its place.
-    assert!(!out.join("solver.log").exists() && out.join("bridge.log").exists());
+    let host = SolverHost::start(&dir, "hostone", None, &[]);
+    for (name, episode) in [
+        (
+            "tiny",
+            ["--layout", TINY, "--ticks", "12", "--fixed-length", "--levels", "2,1"],
+        ),
+        (
+            "small",
+            ["--layout", SMALL, "--ticks", "3", "--fixed-length", "--levels", "1,1"],
+        ),
+    ] {
+        let (out, printed) = run_with(&dir, name, &[&host.endpoint], &episode, &[]);
+        assert!(
+            printed.contains("solver host hostone") && printed.contains("serves this run"),
+            "{name}: the launcher names its solver host: {printed}"
+        );
+        assert_same_as_play(&dir, &out, &episode, &format!("a {name}-world run on a remote solver"));
+        // No local solver: the launcher started a bridge in its place.
+        assert!(!out.join("solver.log").exists() && out.join("bridge.log").exists());
+    }
     let served = host.stop();
     assert!(served.contains("listening on"), "{served}");
+    let started: Vec<&str> = served
+        .lines()
+        .filter(|l| l.contains("starting a solver for layout"))
+        .collect();
+    assert!(
+        started.len() == 2 && started[0].contains("(4x4,") && started[1].contains("(5x5,"),
+        "one solver per layout, each started when its first run came: {served}"
+    );
+}
+
+/// `lsmdp run ARGS --solver ENDPOINT` on the tiny world unless ARGS names a
+/// layout, which must fail: its output, and how long it took.
+fn refused_run(name: &str, endpoint: &str, args: &[&str]) -> (Output, Duration) {
+    let mut all = vec!["--solver", endpoint];
+    all.extend_from_slice(args);
+    let started = Instant::now();
+    let StartedRun { child, .. } = start_run(name, &all);
+    let o = finish(child);
+    let took = started.elapsed();
+    assert!(
+        !o.status.success(),
+        "{name}: the run went on: {}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    (o, took)
+}
+
+#[test]
+fn a_refusing_solver_host_ends_the_run_at_once_saying_why() {
+    let dir = scratch("refusals");
+    // A host of the tiny world only, and a run of the small world.
+    let tiny = SolverHost::start(&dir, "tinyonly", Some(TINY), &[]);
+    let episode = ["--layout", SMALL, "--ticks", "3", "--fixed-length"];
+    let (o, took) = refused_run("wrong_layout", &tiny.endpoint, &episode);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let refusal: Vec<&str> = err.lines().filter(|l| l.contains("refused this run")).collect();
+    assert!(
+        refusal.len() == 1
+            && refusal[0].contains("solver host tinyonly")
+            && refusal[0].contains("serves only the layout scenarios/layouts/tiny.toml")
+            && refusal[0].contains(SMALL),
+        "one line naming the host and why: {err}"
+    );
+    // CI machines are slow: the point is that it comes at once, not after 31 s of silence.
+    assert!(took < Duration::from_secs(10), "the refusal took {took:?}: {err}");
+    // A host whose memory holds no solver of this layout (64 MiB of cache
+    // and the tiny world's 4 MiB, over 50).
+    let small = SolverHost::start(&dir, "smallbox", None, &["--memory-mib", "50", "--cache-mib", "64"]);
+    let (o, took) = refused_run("no_room", &small.endpoint, &["--ticks", "3", "--fixed-length"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.lines().any(|l| l.contains("solver host smallbox")
+            && l.contains("refused this run")
+            && l.contains("68 MiB")
+            && l.contains("over the host's 50 MiB (lsmdp serve solver --memory-mib)")),
+        "one line naming the host and why: {err}"
+    );
+    assert!(took < Duration::from_secs(10), "the refusal took {took:?}: {err}");
+    assert!(tiny.stop().contains("refused run"));
+    small.stop();
+}
+
+#[test]
+fn a_run_where_no_solver_host_answers_says_so_and_keeps_trying() {
+    use std::io::BufRead;
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let StartedRun { mut child, .. } = start_run("nobody", &["--solver", &endpoint, "--ticks", "3"]);
+    let stdout = child.stdout.take().expect("piped");
+    let (lines, heard) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = lines.send((Instant::now(), line));
+        }
+    });
+    let started = Instant::now();
+    let said = format!("no solver host answers at {endpoint}");
+    let mut printed = String::new();
+    let at = loop {
+        let Ok((at, line)) = heard.recv_timeout(Duration::from_secs(20)) else {
+            let _ = child.kill();
+            panic!("no line saying so within 20 s: {printed}");
+        };
+        printed.push_str(&line);
+        printed.push('\n');
+        if line.contains(&said) {
+            break at;
+        }
+    };
+    let after = at - started;
+    assert!(
+        after >= Duration::from_secs(2) && after < Duration::from_secs(10),
+        "said after {after:?}: {printed}"
+    );
+    assert!(printed.ends_with("retrying\n"), "{printed}");
+    // The user stops it: the run ends as interrupted.
+    kill(child.id(), "-INT");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while matches!(child.try_wait(), Ok(None)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 #[test]
@@ -263,11 +391,11 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
     for (layout, levels, ticks, moment) in [
         (TINY, "2,1", 40, SOME_TICK),
         (TINY, "2,1", 40, SOME_TICK),
-        ("scenarios/layouts/small.toml", "1,1", 10, IN_THE_FIRST_TICK),
+        (SMALL, "1,1", 10, IN_THE_FIRST_TICK),
     ] {
         let dir = scratch("failover");
-        let first = SolverHost::start(&dir, "first", layout);
-        let second = SolverHost::start(&dir, "second", layout);
+        let first = SolverHost::start(&dir, "first", None, &[]);
+        let second = SolverHost::start(&dir, "second", None, &[]);
         let ticks_text = ticks.to_string();
         let episode = [
             "--layout",
@@ -296,7 +424,7 @@ fn a_solver_host_killed_mid_episode_hands_its_robots_to_another() {
 fn a_run_bridge_killed_mid_episode_is_restarted_and_the_episode_completes() {
     let mut moments = Moments::new();
     let dir = scratch("bridge_kill");
-    let host = SolverHost::start(&dir, "steady", TINY);
+    let host = SolverHost::start(&dir, "steady", None, &[]);
     let episode = ["--layout", TINY, "--ticks", "40", "--fixed-length"];
     let StartedRun {
         out,
@@ -329,7 +457,7 @@ fn start_run_with_solvers(dir: &Path, endpoints: &[&str], episode: &[&str]) -> S
 #[test]
 fn a_bridge_of_another_schema_version_is_refused_in_one_line() {
     let dir = scratch("schema");
-    let host = SolverHost::start(&dir, "current", TINY);
+    let host = SolverHost::start(&dir, "current", Some(TINY), &[]);
     let old = bus_schemas::SCHEMA_VERSION - 1;
     let child = Command::new(binary("lsmdp-bridge"))
         .args([
@@ -358,11 +486,15 @@ fn a_bridge_of_another_schema_version_is_refused_in_one_line() {
     assert_eq!(
         o.status.code(),
         Some(4),
-        "a bridge with no usable host cannot go on: {err}"
+        "a bridge whose only host is refused cannot go on: {err}"
     );
+    assert!(started.elapsed() < Duration::from_secs(10), "at once: {err}");
     let versions =
         |line: &&str| line.contains(&format!("version {old}")) && line.contains(&format!("version {}", old + 1));
-    let refusals: Vec<&str> = err.lines().filter(|l| l.starts_with("lsmdp-bridge: refused")).collect();
+    let refusals: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("refused solver host current"))
+        .collect();
     assert!(
         refusals.len() == 1 && refusals.iter().all(versions),
         "the old bridge refuses the host once: {err}"
@@ -384,7 +516,7 @@ fn two_runs_on_one_zenoh_network_do_not_meet() {
     // Two episodes at once on one host, told apart by their prefixes: each
     // gets its own answers, so each records what play does.
     let dir = scratch("two_runs");
-    let host = SolverHost::start(&dir, "shared", TINY);
+    let host = SolverHost::start(&dir, "shared", None, &[]);
     let episodes = [
         ["--layout", TINY, "--ticks", "30", "--fixed-length", "--scenario", "77"],
         ["--layout", TINY, "--ticks", "30", "--fixed-length", "--scenario", "12"],
@@ -415,7 +547,7 @@ fn a_solver_host_serves_run_after_run() {
     // More robots than a host keeps clients for (28), one short run after
     // another: each run's clients go when its bridge does.
     let dir = scratch("run_after_run");
-    let host = SolverHost::start(&dir, "busy", TINY);
+    let host = SolverHost::start(&dir, "busy", Some(TINY), &[]);
     for i in 0..15 {
         run_with(
             &dir,
@@ -487,7 +619,8 @@ fn a_solver_host_and_a_robot_host_in_another_network_namespace_serve_a_run() {
     let host = SolverHost::start_at(
         &dir,
         "nshost",
-        TINY,
+        None,
+        &[],
         "tcp/10.213.7.1:7447",
         &["ip", "netns", "exec", host_ns],
     );

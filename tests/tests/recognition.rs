@@ -100,6 +100,17 @@ fn the_quick_experiment_writes_a_summary_its_records_reproduce() {
         stderr.contains("held-out accuracy"),
         "the LSTM's curve is printed: {stderr}"
     );
+    // It says what it does before the first episode ends: what it runs, then each phase's size.
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        stdout.starts_with("lsmdp eval recognition: 2 scenarios at video levels 2, models lsmdp,ip,lstm, on tiny"),
+        "{stdout}"
+    );
+    let first_step = stderr.find("episodes 1/").expect("a line per episode");
+    assert!(
+        stderr.find("episodes: 2 to do; a line as each one finishes") < Some(first_step),
+        "{stderr}"
+    );
     // 2 scenarios x 1 level x 2 targets x 3 models.
     let lines = records(&out);
     assert_eq!(lines.len(), 12);

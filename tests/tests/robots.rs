@@ -208,36 +208,56 @@ fn a_human_at_a_terminal_plays_red_with_the_keys() {
     let (tmux, out, exit) = human_run("human");
     // Each key once the screen asks for that tick's move: arrows and WASD,
     // then q, after which red stays by itself.
-    for (tick, key) in ["Left", "a", "w"].iter().enumerate() {
+    let mut last = String::new();
+    for (tick, key) in ["Left", "a", "w", "Up", "q"].iter().enumerate() {
         let screen = tmux.until_screen(&[&format!("tick {tick} of 5"), "your move"]);
         if tick == 0 {
-            assert!(
-                screen.contains("You are red (R)") && screen.contains(" S  .  .  R "),
-                "{screen}"
-            );
+            // Who you are, what you play for (scenario 77's red: its goals and
+            // its interactions toward yellow), and the legend.
+            for shown in [
+                "You are red (R)",
+                " S  .  .  R ",
+                "Your goals: water_tree (not yet), log_fire (not yet)",
+                "Toward yellow: cooperation@water_tree, exchange@log_saw",
+                "(TYPE@GOAL: act TYPE toward yellow when it goes for GOAL)",
+                "Y yellow  R red  (you reversed)   w water  l log  (walk into one to push it)",
+                "T tree  S saw  F fire  (walls, as is the edge)   . floor",
+                "keys: arrows/WASD move, space stays, q quits (you stay), Ctrl-C stops the run",
+            ] {
+                assert!(screen.contains(shown), "no `{shown}` on the screen:\n{screen}");
+            }
         }
+        last = screen;
         tmux.run(&["send-keys", "-t", "human", key]);
     }
-    tmux.until_screen(&["tick 3 of 5", "your move"]);
-    tmux.run(&["send-keys", "-t", "human", "q"]);
     assert_eq!(exit_code(&exit), "0");
     let record = std::fs::read_to_string(out.join("record.jsonl")).unwrap();
-    let red: Vec<u64> = ticks(&record)
-        .iter()
-        .map(|l| l["actions"][1].as_u64().unwrap())
-        .collect();
+    let lines = ticks(&record);
+    let red: Vec<u64> = lines.iter().map(|l| l["actions"][1].as_u64().unwrap()).collect();
     let (left, up, stay) = (Action::Left as u64, Action::Up as u64, Action::Stay as u64);
-    assert_eq!(red, [left, left, up, stay, stay]);
-    for l in ticks(&record) {
+    assert_eq!(red, [left, left, up, up, stay]);
+    // At tick 4 the screen said which of red's goals a state so far achieved:
+    // red's ups push the water next to the tree.
+    let layout = Layout::builtin("tiny").unwrap();
+    let so_far = |g: Goal| {
+        lines[..5]
+            .iter()
+            .any(|l| g.is_satisfied(&layout, &state(&layout, l, "state")))
+    };
+    assert!(so_far(Goal::WaterTree) && !so_far(Goal::LogFire), "{record}");
+    let goals = "Your goals: water_tree (achieved), log_fire (not yet)";
+    assert!(last.contains(goals), "no `{goals}` at tick 4:\n{last}");
+    for l in &lines {
         assert_eq!(l["defaulted"][1], false, "{l}");
     }
-    // The launcher's lines went to a file while the human had the terminal.
+    // The launcher's lines went to a file while the human had the terminal:
+    // a line per tick (`tick   3  yellow ...`) among the others.
     let progress = std::fs::read_to_string(out.join("progress.log")).unwrap();
-    assert_eq!(
-        progress.lines().filter(|l| l.starts_with("tick")).count(),
-        5,
-        "{progress}"
-    );
+    let per_tick = |l: &&str| {
+        let mut words = l.split_whitespace();
+        words.next() == Some("tick") && words.next().is_some_and(|t| t.parse::<u32>().is_ok())
+    };
+    assert_eq!(progress.lines().filter(per_tick).count(), 5, "{progress}");
 }
 
 #[test]

@@ -92,18 +92,8 @@ struct Served {
 }
 
 impl Drop for Served {
-    /// A test that fails leaves no process behind: Ctrl-C first, so that a
-    /// launcher stops its run's processes, then SIGKILL.
     fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-INT", &self.child.id().to_string()])
-            .status();
-        let started = Instant::now();
-        while self.child.try_wait().ok().flatten().is_none() && started.elapsed() < Duration::from_secs(10) {
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        stop_gently(&mut self.child);
     }
 }
 
@@ -446,6 +436,8 @@ fn topic_echo_prints_a_live_runs_states_in_order() {
     kill(world, "-STOP");
     let list = lsmdp(&["topic", "list", &run.prefix]);
     let runs = lsmdp(&["runs"]);
+    let list_json = lsmdp(&["topic", "list", &run.prefix, "--json"]);
+    let runs_json = lsmdp(&["runs", "--json"]);
     kill(world, "-CONT"); // before any assertion: a stopped world would outlive the test
     let listed = String::from_utf8_lossy(&list.stdout);
     assert!(list.status.success(), "{}", String::from_utf8_lossy(&list.stderr));
@@ -458,8 +450,41 @@ fn topic_echo_prints_a_live_runs_states_in_order() {
         .find(|l| l.starts_with(&run.prefix))
         .unwrap_or_else(|| panic!("{runs}"));
     assert!(ours.contains("world") && ours.contains("tick"), "{ours}");
+    // The same as JSON: one document each, with stable keys.
+    let parse = |o: &std::process::Output, what: &str| -> serde_json::Value {
+        assert!(o.status.success(), "{what}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{what} is not JSON ({e})"))
+    };
+    let services = parse(&list_json, "topic list --json");
+    let services = services.as_array().expect("topic list --json is an array");
+    for service in ["lsmdp/world/state", "lsmdp/solver/solve", "lsmdp/agent/telemetry/0"] {
+        let found = services
+            .iter()
+            .find(|s| s["name"].as_str().is_some_and(|n| n.ends_with(service)))
+            .unwrap_or_else(|| panic!("topic list --json lacks {service}: {services:?}"));
+        assert!(found["pattern"].is_string(), "{found}");
+    }
+    let runs_json = parse(&runs_json, "runs --json");
+    let ours = runs_json
+        .as_array()
+        .expect("runs --json is an array")
+        .iter()
+        .find(|r| r["prefix"] == run.prefix.as_str())
+        .unwrap_or_else(|| panic!("runs --json lacks {}: {runs_json}", run.prefix));
+    // The stopped world hands no history to `runs`' subscriber, so its tick
+    // may not be known: both null, or both numbers.
+    match (ours["tick"].as_u64(), ours["horizon"].as_u64()) {
+        (Some(tick), Some(horizon)) => assert!(horizon == 12 && tick <= 12, "{ours}"),
+        _ => assert!(ours["tick"].is_null() && ours["horizon"].is_null(), "{ours}"),
+    }
+    let processes = ours["processes"].as_array().expect("processes");
+    assert!(
+        processes.iter().any(|p| p["name"] == "world" && p["pid"] == world),
+        "the world (pid {world}) is not among {ours}"
+    );
     let hz = spawn_lsmdp(&["topic", "hz", &run.prefix, "lsmdp/world/state", "--window", "0.5"]);
-    let echo = lsmdp(&["topic", "echo", &run.prefix, "lsmdp/world/state", "--json"]);
+    // JSON by default: one object a line.
+    let echo = lsmdp(&["topic", "echo", &run.prefix, "lsmdp/world/state"]);
     assert!(echo.status.success(), "{}", String::from_utf8_lossy(&echo.stderr));
     let hz = hz.wait_with_output().unwrap();
     assert!(

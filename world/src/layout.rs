@@ -124,6 +124,32 @@ impl Layout {
         Ok(Layout::new(width, height, landmarks, start))
     }
 
+    /// The cells of tree, saw, fire, yellow, red, water and log at the start:
+    /// with the grid's size, the whole layout, as a run's header carries it.
+    pub fn entity_cells(&self) -> [u8; 7] {
+        let [tree, saw, fire] = self.landmarks.map(|c| c.0);
+        let [yellow, red] = self.start.robots.map(|c| c.0);
+        let [water, log] = self.start.objects.map(|c| c.0);
+        [tree, saw, fire, yellow, red, water, log]
+    }
+
+    /// The layout of a `width`×`height` grid with [`Layout::entity_cells`]
+    /// `cells`, or `None` when that is no layout (a grid too small or too
+    /// large, a cell off it, two entities in one cell).
+    pub fn from_entity_cells(width: u8, height: u8, cells: [u8; 7]) -> Option<Layout> {
+        let size = usize::from(width) * usize::from(height);
+        let distinct = cells.iter().enumerate().all(|(i, c)| !cells[..i].contains(c));
+        if width < 2 || height < 2 || size > MAX_CELLS || !distinct || cells.iter().any(|&c| usize::from(c) >= size) {
+            return None;
+        }
+        let [tree, saw, fire, yellow, red, water, log] = cells.map(Cell);
+        let start = State {
+            robots: [yellow, red],
+            objects: [water, log],
+        };
+        Some(Layout::new(width, height, [tree, saw, fire], start))
+    }
+
     fn new(width: u8, height: u8, landmarks: [Cell; 3], start: State) -> Layout {
         let cells = usize::from(width) * usize::from(height);
         let mut neighbours = Vec::with_capacity(cells * 5);

@@ -88,7 +88,7 @@ pub enum RecordError {
         /// The 1-based line.
         line: usize,
         /// What parsing it said.
-        error: serde_json::Error,
+        error: LineFault,
     },
     /// A tick line out of order.
     #[error("{name}:{line}: tick {tick} where {due} was due")]
@@ -118,12 +118,40 @@ pub enum RecordError {
         /// The 1-based line.
         line: usize,
         /// What parsing it said.
-        error: serde_json::Error,
+        error: LineFault,
     },
     /// The parameters a launcher handed a world process are not [`Parameters`].
     #[error("not record parameters: {0}")]
     NotParameters(serde_json::Error),
 }
+
+/// Why a record line is not one, in a reader's words: serde's message
+/// without its "at line 1" (a record line is one line of JSON), and what a
+/// cut-short or run-on line is.
+#[derive(Debug)]
+pub struct LineFault(pub serde_json::Error);
+
+impl std::fmt::Display for LineFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let column = self.0.column();
+        let text = self.0.to_string();
+        let what = text
+            .strip_suffix(&format!(" at line {} column {column}", self.0.line()))
+            .unwrap_or(&text);
+        match self.0.classify() {
+            serde_json::error::Category::Eof => write!(f, "the line ends before its JSON does (cut short?)"),
+            serde_json::error::Category::Syntax if what == "trailing characters" => {
+                write!(f, "text after its JSON object, at column {column}")
+            }
+            serde_json::error::Category::Syntax => write!(f, "not JSON at column {column}: {what}"),
+            serde_json::error::Category::Data | serde_json::error::Category::Io => {
+                write!(f, "{what} (column {column})")
+            }
+        }
+    }
+}
+
+impl std::error::Error for LineFault {}
 
 /// The first line: what was run, with which parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -411,7 +439,7 @@ impl WholeRecord {
         let bad = |line: usize, error: serde_json::Error| RecordError::NotALine {
             name: name.to_string(),
             line,
-            error,
+            error: LineFault(error),
         };
         let header: Header = serde_json::from_str(first).map_err(|e| bad(1, e))?;
         let mut record = WholeRecord {
@@ -453,8 +481,10 @@ pub fn comparable(record: &str) -> Result<Vec<serde_json::Value>, RecordError> {
         .lines()
         .enumerate()
         .map(|(n, l)| {
-            let mut v: serde_json::Value =
-                serde_json::from_str(l).map_err(|error| RecordError::NotComparable { line: n + 1, error })?;
+            let mut v: serde_json::Value = serde_json::from_str(l).map_err(|error| RecordError::NotComparable {
+                line: n + 1,
+                error: LineFault(error),
+            })?;
             if let Some(solves) = v.get_mut("solves").and_then(|s| s.as_array_mut()) {
                 for s in solves {
                     s.as_object_mut().map(|o| o.remove("cached"));

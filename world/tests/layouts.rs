@@ -171,3 +171,25 @@ fn fingerprints_tell_layouts_apart_but_not_their_start() {
     );
     assert_ne!(print(&moved_tree), prints[3]);
 }
+
+#[test]
+fn a_layout_goes_through_its_entity_cells_and_back_and_a_bad_one_does_not() {
+    for name in ["paper", "medium", "small", "tiny"] {
+        let layout = Layout::builtin(name).unwrap();
+        let back = Layout::from_entity_cells(layout.width(), layout.height(), layout.entity_cells());
+        assert_eq!(back.as_ref(), Some(&layout), "{name}");
+    }
+    let tiny = Layout::builtin("tiny").unwrap().entity_cells();
+    let mut twice = tiny;
+    twice[6] = twice[5];
+    let mut off = tiny;
+    off[0] = 16;
+    for (w, h, cells, why) in [
+        (4, 4, twice, "two in one cell"),
+        (4, 4, off, "off the grid"),
+        (1, 16, tiny, "1 wide"),
+        (16, 16, tiny, "256 cells"),
+    ] {
+        assert_eq!(Layout::from_entity_cells(w, h, cells), None, "{why}");
+    }
+}

@@ -8,12 +8,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use bridge::opening::ShippedLayout;
 use bridge::relay::{self, Offer, RelayOptions, RobotHostOptions};
 use bridge::remote_solver::{self, RunOptions};
-use bridge::solver_host::{self, HostOptions};
+use bridge::solver_host::{self, Budget, HostOptions};
 use bridge::{Common, Failure, session};
 use clap::{Parser, Subcommand};
-use world::Layout;
 
 /// The Zenoh bridge of an lsmdp bus.
 #[derive(Parser)]
@@ -34,28 +34,13 @@ struct BusArgs {
     zenoh_config: Option<PathBuf>,
 }
 
-/// What the two solver modes are told: the bus, and the layout solved.
-#[derive(clap::Args)]
-struct CommonArgs {
-    #[command(flatten)]
-    bus: BusArgs,
-    /// The layout file its solver solves [default: the built-in small world].
-    #[arg(long, value_name = "FILE")]
-    layout: Option<PathBuf>,
-}
-
-impl CommonArgs {
-    /// The options, the layout read for its fingerprint.
-    fn common(self) -> Result<Common, Failure> {
-        let layout = match &self.layout {
-            Some(path) => Layout::load(path).map_err(|e| Failure::Error(e.to_string()))?,
-            None => Layout::default_small(),
-        };
-        Ok(Common {
-            prefix: self.bus.prefix,
-            fingerprint: layout.fingerprint(),
-            zenoh_config: self.bus.zenoh_config,
-        })
+impl BusArgs {
+    /// What both solver modes are told.
+    fn common(self) -> Common {
+        Common {
+            prefix: self.prefix,
+            zenoh_config: self.zenoh_config,
+        }
     }
 }
 
@@ -70,10 +55,23 @@ impl BusArgs {
 
 #[derive(Subcommand)]
 enum Mode {
-    /// Serve batches from runs on other hosts with the solver on this host's bus.
+    /// Serve runs on other hosts, of any layout, each with a solver of its
+    /// layout that `lsmdp serve solver` starts when this bridge asks (see `--solvers`).
     Host {
         #[command(flatten)]
-        common: CommonArgs,
+        bus: BusArgs,
+        /// Serve runs of this layout only (a file or a built-in name); its solver starts at once.
+        #[arg(long, value_name = "FILE")]
+        layout: Option<PathBuf>,
+        /// The folder where this bridge asks for solvers: `BUS.want` (the solver's flags), answered by `BUS.refused`.
+        #[arg(long, value_name = "DIR")]
+        solvers: PathBuf,
+        /// The memory all its solvers may hold together, in MiB [default: no limit].
+        #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..))]
+        memory_mib: Option<u64>,
+        /// Each solver's table cache, in MiB.
+        #[arg(long, value_name = "MIB", default_value_t = 2048, value_parser = clap::value_parser!(u64).range(1..))]
+        cache_mib: u64,
         /// The Zenoh endpoints to listen on (comma-separated).
         #[arg(long, value_delimiter = ',', default_value = "tcp/127.0.0.1:7447", value_parser = session::parse_endpoint)]
         listen: Vec<String>,
@@ -84,7 +82,10 @@ enum Mode {
     /// Be the solver of the run on this bus, sending its batches to solver hosts.
     Run {
         #[command(flatten)]
-        common: CommonArgs,
+        bus: BusArgs,
+        /// The run's layout, shipped to the hosts (a file or a built-in name) [default: the built-in small world].
+        #[arg(long, value_name = "FILE")]
+        layout: Option<PathBuf>,
         /// The solver hosts' Zenoh endpoints (comma-separated).
         #[arg(long, value_delimiter = ',', required = true, value_parser = session::parse_endpoint)]
         solver: Vec<String>,
@@ -141,20 +142,41 @@ fn main() -> ExitCode {
 
 fn serve(mode: Mode) -> Result<(), Failure> {
     match mode {
-        Mode::Host { common, listen, name } => solver_host::serve(&HostOptions {
-            common: common.common()?,
+        Mode::Host {
+            bus,
+            layout,
+            solvers,
+            memory_mib,
+            cache_mib,
+            listen,
+            name,
+        } => solver_host::serve(&HostOptions {
+            common: bus.common(),
             name: name.unwrap_or_else(machine_name),
             listen,
+            only: layout,
+            folder: solvers,
+            budget: Budget {
+                limit_mib: memory_mib,
+                cache_mib,
+            },
         }),
         Mode::Run {
-            common,
+            bus,
+            layout,
             solver,
             host_timeout_s,
-        } => remote_solver::bridge(&RunOptions {
-            common: common.common()?,
-            connect: solver,
-            host_timeout: Duration::from_secs(host_timeout_s),
-        }),
+        } => {
+            let (shipped, layout) =
+                ShippedLayout::from_arg(layout.as_deref()).map_err(|e| Failure::Error(e.to_string()))?;
+            remote_solver::bridge(&RunOptions {
+                common: bus.common(),
+                layout: shipped,
+                fingerprint: layout.fingerprint(),
+                connect: solver,
+                host_timeout: Duration::from_secs(host_timeout_s),
+            })
+        }
         Mode::Relay { bus, offer } => {
             let offers = offer.iter().map(|path| read_offer(path)).collect::<Result<_, _>>()?;
             let token = std::env::var(bus_schemas::RUN_TOKEN)

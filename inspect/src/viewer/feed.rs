@@ -27,14 +27,54 @@ pub struct Meta {
     pub live: bool,
 }
 
+/// Why no more ticks will come to a page: each is its own server-sent
+/// event, so the page can tell a finished episode from a run or a viewer
+/// that stopped.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Ending {
+    /// The world finished the episode; why, when its record says (`settled`, ...).
+    EpisodeEnded {
+        /// The record's end reason.
+        reason: Option<String>,
+    },
+    /// The run stopped before the episode's end (its world went away, a
+    /// record cut short, a state this viewer cannot draw).
+    RunStopped {
+        /// What happened.
+        why: String,
+    },
+    /// This viewer was stopped (Ctrl-C on `lsmdp view`): the run may go on.
+    ViewerStopped,
+}
+
+impl Ending {
+    /// The server-sent event's name.
+    pub fn event(&self) -> &'static str {
+        match self {
+            Ending::EpisodeEnded { .. } => "episode-ended",
+            Ending::RunStopped { .. } => "run-stopped",
+            Ending::ViewerStopped => "viewer-stopped",
+        }
+    }
+
+    /// The event's data, its name included.
+    pub fn json(&self) -> Value {
+        match self {
+            Ending::EpisodeEnded { reason } => json!({"event": self.event(), "reason": reason}),
+            Ending::RunStopped { why } => json!({"event": self.event(), "why": why}),
+            Ending::ViewerStopped => json!({"event": self.event()}),
+        }
+    }
+}
+
 /// Ticks that changed, for an event stream.
 pub struct Update {
     /// The changed ticks as JSON, in the order they changed.
     pub ticks: Vec<Value>,
     /// Where the next wait starts.
     pub seq: u64,
-    /// Whether the episode is over.
-    pub ended: bool,
+    /// Why no more ticks will come, once none will.
+    pub ending: Option<Ending>,
 }
 
 struct Shown {
@@ -42,8 +82,7 @@ struct Shown {
     ticks: Vec<Option<Tick>>,
     /// The tick each change touched, in order: change `n` is `changes[n]`.
     changes: Vec<u32>,
-    ended: bool,
-    note: Option<String>,
+    ending: Option<Ending>,
 }
 
 /// The viewer's data, filled by one thread and read by the server's.
@@ -61,15 +100,14 @@ impl Feed {
                 levels: meta.levels,
                 ticks: Vec::new(),
                 changes: Vec::new(),
-                ended: false,
-                note: None,
+                ending: None,
             }),
             meta,
             changed: Condvar::new(),
         }
     }
 
-    /// The whole of a record, ended (its note says when it was cut short).
+    /// The whole of a record, ended: as the episode ended, or, cut short, as a run that stopped.
     pub fn replay(recording: &Recording) -> Feed {
         let header = &recording.header;
         let feed = Feed::new(Meta {
@@ -88,7 +126,12 @@ impl Feed {
         for tick in &recording.ticks {
             feed.put(tick.clone());
         }
-        feed.end(recording.cut_short.clone());
+        feed.end(match &recording.cut_short {
+            Some(why) => Ending::RunStopped { why: why.clone() },
+            None => Ending::EpisodeEnded {
+                reason: recording.ticks.last().and_then(|t| t.end).map(|r| r.name().to_string()),
+            },
+        });
         feed
     }
 
@@ -97,12 +140,15 @@ impl Feed {
         self.shown.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// Sets (or replaces) the tick `tick.tick`.
+    /// Sets (or replaces) the tick `tick.tick`; the same tick again is no change.
     pub fn put(&self, tick: Tick) {
         let mut shown = self.lock();
         let at = tick.tick as usize;
         if shown.ticks.len() <= at {
             shown.ticks.resize(at + 1, None);
+        }
+        if shown.ticks[at].as_ref() == Some(&tick) {
+            return;
         }
         shown.changes.push(tick.tick);
         shown.ticks[at] = Some(tick);
@@ -114,17 +160,26 @@ impl Feed {
         self.lock().levels[robot] = Some(level);
     }
 
-    /// No more ticks will come; `note` says why, when it is not the end.
-    pub fn end(&self, note: Option<String>) {
+    /// No more ticks will come, for `ending`; the first ending given stays.
+    pub fn end(&self, ending: Ending) {
         let mut shown = self.lock();
-        shown.ended = true;
-        shown.note = note;
+        shown.ending.get_or_insert(ending);
         self.changed.notify_all();
+    }
+
+    /// Why no more ticks will come, once none will.
+    pub fn ending(&self) -> Option<Ending> {
+        self.lock().ending.clone()
     }
 
     /// How many leading ticks are complete.
     pub fn ticks(&self) -> usize {
         self.lock().ticks.iter().take_while(|t| t.is_some()).count()
+    }
+
+    /// Tick `tick`, when it is shown.
+    pub fn tick(&self, tick: u32) -> Option<Tick> {
+        self.lock().ticks.get(tick as usize).cloned().flatten()
     }
 
     /// Everything, for the page's first load.
@@ -152,8 +207,7 @@ impl Feed {
             },
             "ticks": shown.ticks,
             "seq": shown.changes.len(),
-            "ended": shown.ended,
-            "note": shown.note,
+            "ending": shown.ending.as_ref().map(Ending::json),
         })
     }
 
@@ -162,7 +216,7 @@ impl Feed {
         let shown = self.lock();
         let (shown, _) = self
             .changed
-            .wait_timeout_while(shown, timeout, |s| s.changes.len() as u64 <= seq && !s.ended)
+            .wait_timeout_while(shown, timeout, |s| s.changes.len() as u64 <= seq && s.ending.is_none())
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         let from = (seq as usize).min(shown.changes.len());
         let mut touched: Vec<u32> = shown.changes[from..].to_vec();
@@ -174,7 +228,7 @@ impl Feed {
                 .map(|t| serde_json::to_value(t).expect("a tick serialises"))
                 .collect(),
             seq: shown.changes.len() as u64,
-            ended: shown.ended,
+            ending: shown.ending.clone(),
         }
     }
 }

@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-pub use feed::{Feed, Meta, Update};
+pub use feed::{Ending, Feed, Meta, Update};
 
 const PAGE: &str = include_str!("page.html");
 const SCRIPT: &str = include_str!("viewer.js");
@@ -25,12 +25,14 @@ const DRAIN: Duration = Duration::from_secs(2);
 #[derive(Debug, thiserror::Error)]
 pub enum ViewerError {
     /// Another server holds the port.
-    #[error("{bind}:{port}: the port is in use; choose another with --port")]
+    #[error("{bind}:{port}: the port is in use; choose another with {flag}")]
     PortInUse {
         /// The address asked for.
         bind: String,
         /// The port asked for.
         port: u16,
+        /// The flag that chose the port (`--port`, `--view-port`).
+        flag: &'static str,
     },
     /// The server could not listen there for another reason.
     #[error("{bind}:{port}: cannot serve the viewer: {error}")]
@@ -62,8 +64,9 @@ pub struct Viewer {
 }
 
 impl Viewer {
-    /// Serves `feed` on `bind:port` (port 0: any free one).
-    pub fn start(feed: Arc<Feed>, bind: &str, port: u16) -> Result<Viewer, ViewerError> {
+    /// Serves `feed` on `bind:port` (port 0: any free one); `port_flag` is
+    /// the flag that chose the port, for the error that it is in use.
+    pub fn start(feed: Arc<Feed>, bind: &str, port: u16, port_flag: &'static str) -> Result<Viewer, ViewerError> {
         let in_use = |e: &(dyn std::error::Error + 'static)| {
             e.downcast_ref::<std::io::Error>()
                 .is_some_and(|e| e.kind() == std::io::ErrorKind::AddrInUse)
@@ -74,6 +77,7 @@ impl Viewer {
                 ViewerError::PortInUse {
                     bind: bind.clone(),
                     port,
+                    flag: port_flag,
                 }
             } else {
                 ViewerError::Serve {
@@ -120,7 +124,7 @@ impl Drop for Viewer {
         if let Some(accept) = self.accept.take() {
             let _ = accept.join();
         }
-        // An ended feed's streams send their last ticks and `end`, then stop.
+        // An ended feed's streams send their last ticks and its ending, then stop.
         let started = Instant::now();
         while self.streams.load(Ordering::Acquire) > 0 && started.elapsed() < DRAIN {
             std::thread::sleep(Duration::from_millis(20));
@@ -179,8 +183,10 @@ fn answer(request: tiny_http::Request, feed: &Feed, streams: &AtomicUsize, loopb
     }
 }
 
-/// Server-sent events: each tick that changed since `from`, then `end` when
-/// the episode is over; a comment every few seconds keeps the line open.
+/// Server-sent events: each tick that changed since `from` (`tick`), then,
+/// once no more will come, the [`Ending`]'s own event (`episode-ended`,
+/// `run-stopped` or `viewer-stopped`); a comment every few seconds keeps
+/// the line open.
 fn stream_events(request: tiny_http::Request, feed: &Feed, mut from: u64) {
     let mut out = request.into_writer();
     let head =
@@ -197,8 +203,8 @@ fn stream_events(request: tiny_http::Request, feed: &Feed, mut from: u64) {
             }
         }
         from = update.seq;
-        if update.ended {
-            send("event: end\ndata: {}\n\n");
+        if let Some(ending) = &update.ending {
+            send(&format!("event: {}\ndata: {}\n\n", ending.event(), ending.json()));
             return;
         }
         if update.ticks.is_empty() && !send(": waiting\n\n") {

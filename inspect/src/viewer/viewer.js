@@ -1,6 +1,8 @@
 // The lsmdp viewer: loads /episode, draws frame k (0 = the start, k = the
 // state after tick k - 1) on the canvas, the beliefs after that tick, and
-// belief curves over the whole episode; in live mode /events streams ticks.
+// belief curves over the whole episode; in live mode /events streams ticks,
+// then one event saying why no more will come: the episode ended, the run
+// stopped before its end, or this viewer stopped (the run may go on).
 "use strict";
 
 const CELL = 48;
@@ -201,6 +203,18 @@ function asked() {
   return k === null || k === "last" ? null : parseInt(k, 10) || 0;
 }
 
+const ENDINGS = ["episode-ended", "run-stopped", "viewer-stopped"];
+
+// Says why no more ticks will come; `data-ending` names the event.
+function showEnding(ending) {
+  $("status").dataset.ending = ending.event;
+  $("note").textContent = {
+    "episode-ended": "the episode has ended" + (ending.reason ? " (" + ending.reason + ")" : ""),
+    "run-stopped": "the run stopped: " + ending.why,
+    "viewer-stopped": "the viewer has stopped: no more ticks will come here (the run may go on)",
+  }[ending.event] || "";
+}
+
 async function start() {
   const response = await fetch("/episode");
   const episode = await response.json();
@@ -208,14 +222,14 @@ async function start() {
   ticks = episode.ticks;
   $("title").textContent = meta.title;
   $("sub").textContent = meta.subtitle;
-  $("note").textContent = episode.note || "";
+  if (episode.ending) showEnding(episode.ending);
   $("play").onclick = togglePlay;
   $("slider").oninput = (e) => { $("follow").checked = false; show(parseInt(e.target.value, 10)); };
   refresh();
   // A frame asked for stays shown as ticks arrive; otherwise the newest is.
   if (asked() !== null) $("follow").checked = false;
   show(asked() === null ? frameCount() - 1 : asked());
-  if (!meta.live || episode.ended) { $("follow").parentElement.style.display = "none"; return; }
+  if (!meta.live || episode.ending) { $("follow").parentElement.style.display = "none"; return; }
   const events = new EventSource("/events?from=" + episode.seq);
   let streamed = 0;
   events.addEventListener("tick", (e) => {
@@ -225,10 +239,17 @@ async function start() {
     refresh();
     show($("follow").checked ? frameCount() - 1 : asked() !== null && frame < asked() ? asked() : frame);
   });
-  events.addEventListener("end", () => {
+  for (const name of ENDINGS) {
+    events.addEventListener(name, (e) => {
+      events.close();
+      showEnding(JSON.parse(e.data));
+    });
+  }
+  // The stream broke without a word: the viewer's process is gone.
+  events.onerror = () => {
     events.close();
-    $("note").textContent = "the episode has ended";
-  });
+    showEnding({ event: "viewer-stopped" });
+  };
 }
 
 start().catch((e) => { $("note").textContent = "cannot load the episode: " + e; });

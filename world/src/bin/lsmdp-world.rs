@@ -2,7 +2,9 @@
 //! publishes the state every tick, collects one action per robot on that
 //! robot's own service until the tick's deadline (a robot that has not
 //! answered stays, and that is recorded), draws clashes from the run's seed,
-//! and writes the episode record, flushed every tick.
+//! and writes the episode record, flushed every tick. It publishes the
+//! run's header once (the layout and the record's absolute path), so a
+//! viewer that joins late reads the ticks before it from the record.
 //!
 //! A restarted world (`--resume`) goes on from its record: the clash draw
 //! depends only on the seed and the tick, so replaying the recorded actions
@@ -13,7 +15,9 @@ use bus_schemas::process::ProcessError;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use bus_schemas::{ActionMsg, Bus, CommandKind, FALLBACK_POLL, Pub, Role, Sub, Telemetry, WorldState, deliver_history};
+use bus_schemas::{
+    ActionMsg, Bus, CommandKind, FALLBACK_POLL, Pub, Role, RunHeader, Sub, Telemetry, WorldState, deliver_history,
+};
 use clap::Parser;
 use world::record::{Header, Parameters, RecordError, RecordWriter, Solves, Tick, parse_parameters};
 use world::wire::{accepts_telemetry, belief, check_action};
@@ -82,8 +86,10 @@ fn run(args: &Args) -> Result<bool, ProcessError> {
     let states = bus.world_state_publisher()?;
     let inputs = Inputs::open(&bus)?;
     let (mut record, recorded) = open_record(args, &Header::new(&episode, args.parameters.clone()))?;
+    let header = bus.run_header_publisher()?;
+    bus.send(&header, run_header(&args.out, &episode)?)?;
     let _hello = bus.say_hello(Role::World, 0)?;
-    if !args.no_wait && !args.resume && !wait_for_start(&bus, &inputs)? {
+    if !args.no_wait && !args.resume && !wait_for_start(&bus, &inputs, &header)? {
         return Ok(false);
     }
     let deadline = args.deadline_ms.0.map(Duration::from_millis);
@@ -113,7 +119,7 @@ fn run(args: &Args) -> Result<bool, ProcessError> {
             want_beliefs: played.is_some(),
             deadline,
         };
-        let Some((actions, beliefs)) = collect(&bus, &inputs, &states, &waiting, &mut gone)? else {
+        let Some((actions, beliefs)) = collect(&bus, &inputs, (&states, &header), &waiting, &mut gone)? else {
             return Ok(false);
         };
         if let Some(p) = played.take() {
@@ -133,6 +139,27 @@ fn run(args: &Args) -> Result<bool, ProcessError> {
     let why = end.ended().map_or("?", EndReason::name);
     eprintln!("lsmdp-world: episode complete, {} ticks ({why})", end.ticks());
     Ok(true)
+}
+
+/// The run's header: the episode's cap, seed and layout, and the record's
+/// absolute path (one too long to carry is left out, and said).
+fn run_header(out: &std::path::Path, episode: &world::ResolvedEpisode) -> Result<RunHeader, ProcessError> {
+    let record = std::fs::canonicalize(out).map_err(|e| format!("{}: cannot find the record: {e}", out.display()))?;
+    let layout = &episode.layout;
+    let header = RunHeader::new(
+        episode.ticks,
+        episode.seed,
+        [layout.width(), layout.height()],
+        layout.entity_cells(),
+        &record,
+    );
+    if header.record().is_none() {
+        eprintln!(
+            "lsmdp-world: {}: the path is too long for the run's header; viewers that join late see only the ticks the bus still holds",
+            record.display()
+        );
+    }
+    Ok(header)
 }
 
 impl Inputs {
@@ -245,9 +272,11 @@ fn replay(
     Ok(previous)
 }
 
-/// Waits for the launcher's start; false on stop or a signal.
-fn wait_for_start(bus: &Bus, inputs: &Inputs) -> Result<bool, ProcessError> {
+/// Waits for the launcher's start, handing the run's header to viewers that
+/// join meanwhile; false on stop or a signal.
+fn wait_for_start(bus: &Bus, inputs: &Inputs, header: &Pub<RunHeader>) -> Result<bool, ProcessError> {
     while bus.wait(FALLBACK_POLL) {
+        deliver_history(header);
         while let Some(c) = inputs.commands.receive()? {
             if !bus.obeys(&c) {
                 continue;
@@ -280,7 +309,7 @@ struct Waiting {
 fn collect(
     bus: &Bus,
     inputs: &Inputs,
-    states: &Pub<WorldState>,
+    (states, header): (&Pub<WorldState>, &Pub<RunHeader>),
     waiting: &Waiting,
     gone: &mut [bool; 2],
 ) -> Result<Option<([Option<Action>; 2], [Option<Telemetry>; 2])>, ProcessError> {
@@ -332,8 +361,9 @@ fn collect(
                 Some(CommandKind::Start) | None => {}
             }
         }
-        // A robot that (re)joined gets the history now, not at the next tick.
+        // A robot or viewer that (re)joined gets the history now, not at the next tick.
         deliver_history(states);
+        deliver_history(header);
         if !bus.wait(left.min(FALLBACK_POLL)) {
             return Ok(None);
         }
@@ -348,6 +378,9 @@ struct Deadlines([u64; 2]);
 fn parse_deadlines(text: &str) -> Result<Deadlines, Box<dyn std::error::Error + Send + Sync>> {
     let values: Result<Vec<u64>, _> = text.split(',').map(|v| v.trim().parse::<u64>()).collect();
     match values.as_deref() {
+        Ok(v) if v.contains(&0) => {
+            Err(format!("a deadline of 0 ms leaves no robot time to answer, got `{text}`").into())
+        }
         Ok(&[both]) => Ok(Deadlines([both; 2])),
         Ok(&[yellow, red]) => Ok(Deadlines([yellow, red])),
         _ => Err(format!("expected MS or YELLOW_MS,RED_MS, got `{text}`").into()),

@@ -1,8 +1,10 @@
 //! The human robot's driver: a terminal UI (ratatui) that draws the grid,
-//! both robots, the objects, the tick, and the other robot's live belief
-//! about you, and turns keys into actions. Arrow keys or WASD move, space
-//! stays, q quits: the robot then stays for the rest of the episode. Ctrl-C
-//! interrupts the whole run, as it would without the screen.
+//! both robots, the objects, the tick, what you play for (your goals, which
+//! of them are achieved, your interactions toward the other robot), the
+//! other robot's live belief about you, and a legend of glyphs and keys; it
+//! turns keys into actions. Arrow keys or WASD move, space stays, q quits:
+//! the robot then stays for the rest of the episode. Ctrl-C interrupts the
+//! whole run, as it would without the screen.
 
 use bus_schemas::process::ProcessError;
 use std::time::Duration;
@@ -14,20 +16,31 @@ use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers
 use ratatui::layout::{Constraint, Layout as Split};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Paragraph};
+use ratatui::widgets::{Block, Paragraph, Wrap};
 use world::entity::{ROBOT_LETTERS, ROBOT_NAMES};
-use world::{Action, Cell, Goal, InteractionKind, Layout, State};
+use world::{Action, Cell, Goal, InteractionKind, Landmark, Layout, Object, ResolvedEpisode, RobotSpec, State};
 
 use crate::{Driver, Ports, last_actions, state_of};
 
 /// The robots' colours on the screen, by robot.
 const ROBOT_COLOURS: [Color; 2] = [Color::Yellow, Color::Red];
 
+/// How objects are drawn, on the grid and in the legend alike.
+const OBJECT_STYLE: Style = Style::new().fg(Color::Cyan);
+
+/// How landmarks are drawn, on the grid and in the legend alike.
+const LANDMARK_STYLE: Style = Style::new().fg(Color::Green);
+
 /// A person at the keyboard.
 pub struct Human {
     terminal: DefaultTerminal,
     layout: Layout,
     me: usize,
+    /// What the scenario gives me: my goals and my interactions toward the other.
+    spec: RobotSpec,
+    /// By goal index: whether the goal has been achieved in a state seen so
+    /// far (latched, as the world's end rule counts it).
+    achieved: [bool; 3],
     /// The other robot's telemetry: its belief about me.
     other: Sub<Telemetry>,
     belief: Option<Telemetry>,
@@ -41,16 +54,18 @@ pub struct Human {
 }
 
 impl Human {
-    /// Robot `me`, driven from this terminal.
-    pub fn new(bus: &Bus, layout: &Layout, me: usize) -> Result<Human, ProcessError> {
+    /// Robot `me` of `episode`, driven from this terminal.
+    pub fn new(bus: &Bus, episode: &ResolvedEpisode, me: usize) -> Result<Human, ProcessError> {
         let other = bus.telemetry_subscriber(1 - me)?;
         let terminal =
             ratatui::try_init().map_err(|e| format!("the human robot needs a terminal (stdin and stdout): {e}"))?;
         eprintln!("lsmdp-agent {me}: human robot at the terminal");
         Ok(Human {
             terminal,
-            layout: layout.clone(),
+            layout: episode.layout.clone(),
             me,
+            spec: episode.scenario.robots[me].clone(),
+            achieved: [false; 3],
             other,
             belief: None,
             shown: None,
@@ -70,12 +85,20 @@ impl Human {
 
     fn draw(&mut self) -> Result<(), ProcessError> {
         let screen = Screen { human: self };
-        let lines = (screen.grid(), screen.panel());
+        let (grid_lines, panel_lines, legend_lines) = (screen.grid(), screen.panel(), legend(self.me));
+        let legend_height = legend_lines.len() as u16 + 2;
         self.terminal.draw(|frame| {
-            let [grid, panel] = Split::horizontal([Constraint::Length(grid_width(&self.layout)), Constraint::Fill(1)])
-                .areas(frame.area());
-            frame.render_widget(Paragraph::new(lines.0).block(Block::bordered().title(" lsmdp ")), grid);
-            frame.render_widget(Paragraph::new(lines.1).block(Block::bordered()), panel);
+            let [top, bottom] =
+                Split::vertical([Constraint::Fill(1), Constraint::Length(legend_height)]).areas(frame.area());
+            let [grid, panel] =
+                Split::horizontal([Constraint::Length(grid_width(&self.layout)), Constraint::Fill(1)]).areas(top);
+            let wrapped = |lines| Paragraph::new(lines).wrap(Wrap { trim: false });
+            frame.render_widget(
+                Paragraph::new(grid_lines).block(Block::bordered().title(" lsmdp ")),
+                grid,
+            );
+            frame.render_widget(wrapped(panel_lines).block(Block::bordered()), panel);
+            frame.render_widget(wrapped(legend_lines).block(Block::bordered().title(" legend ")), bottom);
         })?;
         Ok(())
     }
@@ -93,7 +116,11 @@ impl Driver for Human {
             ports.no_beliefs(msg.tick - 1, Telemetry::HUMAN)?;
             self.last = Some(last_actions(msg));
         }
-        self.shown = Some((state_of(&self.layout, msg)?, msg.tick, msg.horizon));
+        let state = state_of(&self.layout, msg)?;
+        for &g in &self.spec.goals {
+            self.achieved[g.index()] |= g.is_satisfied(&self.layout, &state);
+        }
+        self.shown = Some((state, msg.tick, msg.horizon));
         self.awaiting = None;
         if msg.done != 0 {
             self.draw()?;
@@ -193,7 +220,8 @@ impl Screen<'_> {
             .collect()
     }
 
-    /// The side panel: who I am, the tick, what to do, the other's belief.
+    /// The side panel: who I am and what I play for, the tick, what to do,
+    /// the other's belief.
     fn panel(&self) -> Vec<Line<'static>> {
         let h = self.human;
         let (name, letter, colour) = (ROBOT_NAMES[h.me], ROBOT_LETTERS[h.me], ROBOT_COLOURS[h.me]);
@@ -203,6 +231,9 @@ impl Screen<'_> {
             Span::raw("You are "),
             Span::styled(format!("{name} ({letter})"), bold.fg(colour)),
         ])];
+        lines.push(self.goals());
+        lines.extend(self.interactions());
+        lines.push(Line::from(""));
         if let Some((_, tick, horizon)) = h.shown {
             lines.push(Line::from(format!("tick {tick} of {horizon}")));
         }
@@ -213,10 +244,9 @@ impl Screen<'_> {
                 last[1 - h.me]
             )));
         }
-        lines.push(Line::from(""));
         lines.push(match (h.quit, h.awaiting) {
             (true, _) => Line::from("you quit: you stay until the episode ends"),
-            (false, Some(_)) => Line::styled("your move: arrows or WASD, space stays, q quits", bold),
+            (false, Some(_)) => Line::styled("your move", bold),
             (false, None) => Line::from("waiting for the world"),
         });
         lines.push(Line::from(""));
@@ -250,26 +280,92 @@ impl Screen<'_> {
         }
         lines
     }
+
+    /// My goals as the scenario gives them, each marked achieved or not yet.
+    fn goals(&self) -> Line<'static> {
+        let h = self.human;
+        let mut spans = vec![Span::raw("Your goals: ")];
+        for (i, &g) in h.spec.goals.iter().enumerate() {
+            if i > 0 {
+                spans.push(Span::raw(", "));
+            }
+            spans.push(Span::styled(g.name(), Style::default().add_modifier(Modifier::BOLD)));
+            spans.push(if h.achieved[g.index()] {
+                Span::styled(" (achieved)", Style::default().fg(Color::Green))
+            } else {
+                Span::raw(" (not yet)")
+            });
+        }
+        Line::from(spans)
+    }
+
+    /// My grounded interactions toward the other robot, as `TYPE@GOAL`, and
+    /// how to read them.
+    fn interactions(&self) -> Vec<Line<'static>> {
+        let h = self.human;
+        let other = ROBOT_NAMES[1 - h.me];
+        if h.spec.social.is_empty() {
+            return vec![Line::from(format!("Toward {other}: no interactions"))];
+        }
+        let social: Vec<String> = h.spec.social.iter().map(ToString::to_string).collect();
+        vec![
+            Line::from(format!("Toward {other}: {}", social.join(", "))),
+            Line::styled(
+                format!("  (TYPE@GOAL: act TYPE toward {other} when it goes for GOAL)"),
+                Style::default().add_modifier(Modifier::DIM),
+            ),
+        ]
+    }
+}
+
+/// The legend: what each glyph of the grid is, and the keys.
+fn legend(me: usize) -> Vec<Line<'static>> {
+    let mut movable: Vec<Span<'static>> = Vec::new();
+    for r in 0..2 {
+        movable.push(Span::styled(ROBOT_LETTERS[r].to_string(), robot_style(r, me)));
+        movable.push(Span::raw(format!(" {}  ", ROBOT_NAMES[r])));
+    }
+    movable.push(Span::raw("(you reversed)   "));
+    for o in Object::ALL {
+        movable.push(Span::styled(o.letter().to_string(), OBJECT_STYLE));
+        movable.push(Span::raw(format!(" {}  ", o.name())));
+    }
+    movable.push(Span::raw("(walk into one to push it)"));
+    let mut landmarks: Vec<Span<'static>> = Vec::new();
+    for l in Landmark::ALL {
+        landmarks.push(Span::styled(l.letter().to_string(), LANDMARK_STYLE));
+        landmarks.push(Span::raw(format!(" {}  ", l.name())));
+    }
+    landmarks.push(Span::raw("(walls, as is the edge)   . floor"));
+    vec![
+        Line::from(movable),
+        Line::from(landmarks),
+        Line::from("keys: arrows/WASD move, space stays, q quits (you stay), Ctrl-C stops the run"),
+    ]
+}
+
+/// How robot `r` is drawn, on the grid and in the legend alike: its colour,
+/// reversed when it is me.
+fn robot_style(r: usize, me: usize) -> Style {
+    let style = Style::default().fg(ROBOT_COLOURS[r]).add_modifier(Modifier::BOLD);
+    if r == me {
+        style.add_modifier(Modifier::REVERSED)
+    } else {
+        style
+    }
 }
 
 /// One cell, three columns wide.
 fn cell_span(layout: &Layout, state: &State, cell: Cell, me: usize) -> Span<'static> {
     if let Some(r) = state.robots.iter().position(|&c| c == cell) {
-        let (letter, colour) = (ROBOT_LETTERS[r], ROBOT_COLOURS[r]);
-        let style = Style::default().fg(colour).add_modifier(Modifier::BOLD);
-        let style = if r == me {
-            style.add_modifier(Modifier::REVERSED)
-        } else {
-            style
-        };
-        return Span::styled(format!(" {letter} "), style);
+        return Span::styled(format!(" {} ", ROBOT_LETTERS[r]), robot_style(r, me));
     }
     if let Some(o) = state.object_at(cell) {
         let letter = world::Object::ALL[o].letter();
-        return Span::styled(format!(" {letter} "), Style::default().fg(Color::Cyan));
+        return Span::styled(format!(" {letter} "), OBJECT_STYLE);
     }
     match layout.landmark_at(cell) {
-        Some(l) => Span::styled(format!(" {} ", l.letter()), Style::default().fg(Color::Green)),
+        Some(l) => Span::styled(format!(" {} ", l.letter()), LANDMARK_STYLE),
         None => Span::raw(" . "),
     }
 }

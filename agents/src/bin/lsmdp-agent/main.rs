@@ -212,7 +212,7 @@ fn run(args: &Args) -> Result<(), ProcessError> {
             let path = args.plan.as_deref().expect("clap requires --plan");
             Box::new(scripted::Scripted::new(&layout, me, path)?)
         }
-        AgentKind::Human => Box::new(human::Human::new(&bus, &layout, me)?),
+        AgentKind::Human => Box::new(human::Human::new(&bus, &episode, me)?),
     };
     let _hello = bus.say_hello(Role::Agent, me)?;
     follow(

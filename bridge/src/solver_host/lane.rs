@@ -1,37 +1,66 @@
-//! A solver host's bridge (`lsmdp serve solver`): batches that runs on other
-//! hosts send as Zenoh queries are carried to the solver on this host as
-//! iceoryx2 requests, and its answers back. Each remote robot gets its own
-//! iceoryx2 client, so the solver's fair queue and busy answers treat it as
-//! they treat a local robot; tables stay with the solver, so a run's robots
-//! keep their batches on one host (see `remote_solver`).
+//! One layout's solver at a solver host, and the batches of that layout's
+//! runs to it. A lane asks `lsmdp serve solver` for its solver (a *want*
+//! file in the host's folder: `<bus>.want`, the solver's layout and memory
+//! flags one per line; the host starts `lsmdp-solver` on that bus, or
+//! writes `<bus>.refused` with one line), waits for the solver's hello,
+//! then carries batches to it on a thread of its own, as iceoryx2 requests,
+//! and its answers back. Each remote robot gets its own iceoryx2 client, so
+//! the solver's fair queue and busy answers treat it as they treat a local
+//! robot; tables stay with the solver, so a run's robots keep their batches
+//! on one host (see `remote_solver`). A lane that ends removes its want
+//! file, and the host stops its solver.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use bus_schemas::{Bus, FALLBACK_POLL, MAX_BATCH, PendingSolve, Role, SolveClient, SolveRequestMsg};
 use zenoh::Wait;
 use zenoh::query::Query;
 
-use crate::inbox::inbox;
-use crate::{Common, Failure, keys, session};
+use crate::inbox::Inbox;
+use crate::opening::ShippedLayout;
+use crate::{Failure, keys};
 use bus_schemas::frame::{self, FrameError};
 
-/// What a solver host's bridge is told.
-pub struct HostOptions {
-    /// The bus of this host's solver, its layout and the Zenoh configuration.
-    pub common: Common,
-    /// The Zenoh endpoints it listens on.
-    pub listen: Vec<String>,
-    /// How runs' logs name it.
-    pub name: String,
+/// What a lane is told.
+pub(super) struct LaneSpec {
+    /// Its solver's bus.
+    pub prefix: String,
+    /// The layout, as a run shipped it (or the host's `--layout`).
+    pub layout: ShippedLayout,
+    /// Its fingerprint.
+    pub fingerprint: u64,
+    /// The solver's limit and cache (`lsmdp-solver --memory-mib`, `--cache-mib`).
+    pub memory_mib: u64,
+    /// Its table cache.
+    pub cache_mib: u64,
+    /// The host's folder, where it asks for its solver.
+    pub folder: PathBuf,
+    /// How refusals name the host.
+    pub host_name: String,
+    /// The host's Zenoh id and session, for the solver's counters.
+    pub zid: String,
+    /// The host's session.
+    pub session: zenoh::Session,
 }
 
-/// What Zenoh delivers to the loop.
-enum Event {
-    /// A batch from a run.
+/// What the host's loop hands a lane.
+pub(super) enum LaneEvent {
+    /// A batch of a run of its layout.
     Query(Query),
-    /// A run's bridge appeared (true) or left.
-    RunBridge(String, bool),
+    /// A run's bridge left: its robots' clients and batches go.
+    RunGone(String),
+    /// End (the host stops, or makes room for another layout).
+    Stop,
+}
+
+/// What a lane tells the host's loop.
+pub(super) enum LaneNews {
+    /// Its solver serves.
+    Ready,
+    /// Its solver did not start: why, in one line.
+    Failed(String),
 }
 
 /// A remote robot's client of this host's solver.
@@ -61,102 +90,132 @@ const UNDELIVERED: Duration = Duration::from_secs(30);
 /// The most remote robots served at once (the solve service has 32 clients).
 const MAX_REMOTE_CLIENTS: usize = 28;
 
-/// Serves batches from the Zenoh network until STOP, a signal, or the end
-/// of the `lsmdp serve solver` that started it.
-pub fn serve(options: &HostOptions) -> Result<(), Failure> {
-    let bus = Bus::join(&options.common.prefix, "bridge")?;
-    let commands = bus.command_subscriber()?;
+/// Runs the lane of `spec` until [`LaneEvent::Stop`] or a signal, telling
+/// `news` when its solver serves or fails; removes its want file at its end.
+pub(super) fn run(spec: &LaneSpec, inbox: &Inbox<LaneEvent>, news: impl Fn(LaneNews)) {
+    let want = spec.folder.join(format!("{}.want", spec.prefix));
+    let refused = spec.folder.join(format!("{}.refused", spec.prefix));
+    let shipped = spec.folder.join(format!("{}.toml", spec.prefix));
+    if let Err(e) = serve(spec, inbox, &news, &want, &refused, &shipped) {
+        news(LaneNews::Failed(e.to_string()));
+    }
+    for file in [&want, &refused, &shipped] {
+        let _ = std::fs::remove_file(file);
+    }
+}
+
+fn serve(
+    spec: &LaneSpec,
+    inbox: &Inbox<LaneEvent>,
+    news: &impl Fn(LaneNews),
+    want: &Path,
+    refused: &Path,
+    shipped: &Path,
+) -> Result<(), Failure> {
+    let bus = Bus::join(&spec.prefix, "bridge")?;
+    let hello = bus.hello_subscriber()?;
     let stats = bus.stats_subscriber()?;
-    let session = session::open(&options.listen, &[], options.common.zenoh_config.as_deref())?;
-    let zid = session.zid().to_string();
-    let schema = bus_schemas::announced_schema();
-    let (inbox, postbox) = inbox(&options.common.prefix)?;
-    let post = postbox.clone();
-    let _queryable = session
-        .declare_queryable(keys::solve_queries(&zid))
-        .callback(move |q| post.post(Event::Query(q)))
-        .wait()
-        .map_err(crate::zenoh_failed("answer batches"))?;
-    let post = postbox;
-    let _bridges = crate::watch_tokens(&session, keys::ALL_RUN_BRIDGES, "watch for runs", move |key, alive| {
-        post.post(Event::RunBridge(key, alive))
-    })?;
-    let stats_out = session
-        .declare_publisher(keys::host_stats(&zid))
+    let stats_out = spec
+        .session
+        .declare_publisher(keys::host_stats(&spec.zid, spec.fingerprint))
         .wait()
         .map_err(crate::zenoh_failed("publish the solver's counters"))?;
-    let _token = session
-        .liveliness()
-        .declare_token(keys::host_token(
-            &zid,
-            schema,
-            options.common.fingerprint,
-            &options.name,
-        ))
-        .wait()
-        .map_err(crate::zenoh_failed("announce this host"))?;
-    let _hello = bus.say_hello(Role::Bridge, 0)?;
-    eprintln!(
-        "lsmdp-bridge: solver host {} (zenoh id {zid}) listening on {}",
-        options.name,
-        options.listen.join(", ")
-    );
-    let mut host = Host {
+    ask_for_solver(spec, want, shipped)?;
+    let schema = bus_schemas::announced_schema();
+    let mut lane = Lane {
         bus: &bus,
-        name: &options.name,
+        name: &spec.host_name,
         schema,
         locals: HashMap::new(),
         flights: Vec::new(),
-        refused: HashSet::new(),
     };
+    let mut ready = false;
     loop {
-        let waiting = host.flights.iter().any(|f| f.pending.is_none());
-        let timeout = if waiting {
-            Duration::from_millis(20)
-        } else {
-            FALLBACK_POLL
+        let waiting = lane.flights.iter().any(|f| f.pending.is_none());
+        let timeout = match waiting || !ready {
+            true => Duration::from_millis(20),
+            false => FALLBACK_POLL,
         };
-        if !crate::next_round(&bus, &commands, timeout)? {
+        if !bus.wait(timeout) {
             return Ok(());
         }
         while let Some(event) = inbox.next() {
             match event {
-                Event::Query(query) => host.take(query),
-                Event::RunBridge(key, alive) => host.check_run(&key, alive),
+                LaneEvent::Query(query) => lane.take(query),
+                LaneEvent::RunGone(run) => lane.drop_run(&run),
+                LaneEvent::Stop => return Ok(()),
             }
         }
-        host.deliver();
-        host.answer();
+        if !ready {
+            while let Some(h) = hello.receive().map_err(crate::receive_failed)? {
+                ready |= Role::from_u32(h.role) == Some(Role::Solver);
+            }
+            if ready {
+                news(LaneNews::Ready);
+            } else if let Ok(why) = std::fs::read_to_string(refused) {
+                news(LaneNews::Failed(why.trim().to_string()));
+                return Ok(());
+            }
+            continue;
+        }
+        lane.deliver();
+        lane.answer();
         while let Some(s) = stats.receive().map_err(crate::receive_failed)? {
             // Counters are advisory (a run's bridge picks the least queued host).
             let _ = stats_out.put(frame::encode(&[*s], schema)).wait();
         }
-        let flights = &host.flights;
-        host.locals.retain(|origin, local| {
+        let flights = &lane.flights;
+        lane.locals.retain(|origin, local| {
             local.last_used.elapsed() < IDLE_CLIENT || flights.iter().any(|f| &f.origin == origin)
         });
     }
 }
 
-/// The host's state between events.
-struct Host<'a> {
+/// Writes the want file (and the shipped layout's text beside it): written
+/// whole, then renamed, so the host never reads half of one.
+fn ask_for_solver(spec: &LaneSpec, want: &Path, shipped: &Path) -> Result<(), Failure> {
+    let write = |path: &Path, text: &str| -> Result<(), Failure> {
+        let partial = path.with_extension("partial");
+        std::fs::write(&partial, text)
+            .and_then(|()| std::fs::rename(&partial, path))
+            .map_err(|e| Failure::Error(format!("{}: cannot write: {e}", path.display())))
+    };
+    let layout = match &spec.layout {
+        ShippedLayout::Builtin(name) => name.clone(),
+        ShippedLayout::File { text, .. } => {
+            write(shipped, text)?;
+            shipped.display().to_string()
+        }
+    };
+    let flags = [
+        "--layout".to_string(),
+        layout,
+        "--memory-mib".into(),
+        spec.memory_mib.to_string(),
+        "--cache-mib".into(),
+        spec.cache_mib.to_string(),
+    ];
+    write(want, &(flags.join("\n") + "\n"))
+}
+
+/// The lane's state between events.
+struct Lane<'a> {
     bus: &'a Bus,
     name: &'a str,
     schema: u32,
     locals: HashMap<(String, u128), Local>,
     flights: Vec<InFlight>,
-    /// The runs' bridges already refused (said once each).
-    refused: HashSet<String>,
 }
 
-impl Host<'_> {
+impl Lane<'_> {
     /// A query from a run: a batch to carry, or a refusal.
     fn take(&mut self, query: Query) {
         let key = query.key_expr().to_string();
-        let Some(origin) = keys::parse_solve(&key) else {
+        let Some(solve) = keys::parse_solve(&key) else {
             let _ = query.reply_err(format!("`{key}` is not a solve key")).wait();
             return;
         };
+        let origin = (solve.run, solve.client);
         let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
         match frame::decode::<SolveRequestMsg>(&payload, MAX_BATCH) {
             Ok(batch) if !batch.is_empty() => self.flights.push(InFlight {
@@ -169,8 +228,9 @@ impl Host<'_> {
             Ok(_) => drop(query.reply_err("an empty batch").wait()),
             Err(e) => {
                 let line = format!("refused a batch of run {} from its bridge: {e}", origin.0);
-                // A run of another schema is said once; anything else each time.
-                if !matches!(e, FrameError::Schema(_)) || self.refused.insert(origin.0.clone()) {
+                // A run of another schema is refused when it opens; a batch that
+                // still comes is said here.
+                if !matches!(e, FrameError::Schema(_)) {
                     eprintln!("lsmdp-bridge: {line}");
                 }
                 let _ = query.reply_err(format!("solver host {}: {line}", self.name)).wait();
@@ -178,25 +238,12 @@ impl Host<'_> {
         }
     }
 
-    /// A run's bridge as its token announces it: one of another schema is refused, in one line.
-    fn check_run(&mut self, key: &str, alive: bool) {
-        let Some((run, zid, schema)) = keys::parse_run_bridge(key) else {
-            return;
-        };
-        if !alive {
-            // The run's bridge is gone (the run ended, or its bridge restarts):
-            // its robots' clients and batches here go with it. Its tables stay
-            // in the solver's cache, where any run may use them again.
-            self.locals.retain(|origin, _| origin.0 != run);
-            self.flights.retain(|f| f.origin.0 != run);
-            return;
-        }
-        if schema != self.schema && self.refused.insert(run.clone()) {
-            eprintln!(
-                "lsmdp-bridge: refused the bridge of run {run} (zenoh id {zid}): it speaks bus schema version {schema}, this build speaks version {}",
-                self.schema
-            );
-        }
+    /// The run's bridge is gone (the run ended, or its bridge restarts): its
+    /// robots' clients and batches here go with it. Its tables stay in the
+    /// solver's cache, where any run may use them again.
+    fn drop_run(&mut self, run: &str) {
+        self.locals.retain(|origin, _| origin.0 != run);
+        self.flights.retain(|f| f.origin.0 != run);
     }
 
     /// Hands batches not yet taken in to this host's solver.
