@@ -215,7 +215,7 @@ impl RunOutput {
         };
         emit(&format!("lsmdp run: live viewer at {}\n", viewer.url()))?;
         let ending = supervisor::run(file, out, Some(prefix), &mut crate::view_cmd::LiveWatch(&mut assembler));
-        assembler.end();
+        assembler.end(Some(&out.join("record.jsonl")));
         drop(viewer);
         ending
     }

@@ -103,10 +103,16 @@ impl Assembler {
     }
 
     /// No more messages will come: the feed ends, as the episode's end when
-    /// the world said it is over, else as a run that stopped.
-    pub fn end(&self) {
+    /// the world said it is over (with the reason the last line of the
+    /// record at `record` gives, if one is given and says it), else as a run
+    /// that stopped.
+    pub fn end(&self, record: Option<&std::path::Path>) {
+        let reason = || {
+            let lines = RecordLines::read(record?).ok()?;
+            Some(lines.ticks.last()?.end?.name().to_string())
+        };
         self.feed.end(match self.done {
-            Some(_) => Ending::EpisodeEnded { reason: None },
+            Some(_) => Ending::EpisodeEnded { reason: reason() },
             None => Ending::RunStopped {
                 why: "the run stopped before the episode's end".into(),
             },

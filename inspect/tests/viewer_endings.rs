@@ -100,8 +100,13 @@ fn an_assembler_ends_as_the_episode_once_the_world_said_done_else_as_a_stopped_r
         assembler.state(&WorldState::at(0, 2, state, None));
         let next = WorldState::at(1, 2, state, Some(([0, 0], [false, false])));
         assembler.state(&if done { next.last() } else { next });
-        assembler.end();
+        // The README's episode, which settled: the reason comes from its record's last line.
+        let record = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/episode.jsonl"));
+        assembler.end(Some(record));
         assert_eq!(feed.ending().map(|e| e.event()), Some(event), "done: {done}");
+        if done {
+            assert_eq!(feed.ending().unwrap().json()["reason"], "settled");
+        }
         assert_eq!(feed.ticks(), 1, "tick 0, from its two states");
     }
 }

@@ -109,7 +109,10 @@ fn a_bad_plan_file_is_refused_before_anything_starts() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
         err.trim(),
-        format!("lsmdp: error: {}:5: cell [9, 9] is off the 4x4 grid", plan.display())
+        format!(
+            "lsmdp: error: --red-plan: {}:5: cell [9, 9] is off the 4x4 grid",
+            plan.display()
+        )
     );
     assert!(!out.join("record.jsonl").exists());
     // A plan for a robot that is not scripted, and no plan for one that is.
