@@ -162,9 +162,44 @@ fn number_error(err: &clap::Error) -> Option<String> {
     } else if source.downcast_ref::<std::num::ParseFloatError>().is_some() {
         "it takes a number"
     } else {
-        return None;
+        let range = source
+            .to_string()
+            .strip_prefix(&format!("{value} is not in "))?
+            .to_string();
+        return Some(format!(
+            "error: invalid value '{value}' for '{arg}': it takes a whole number {}",
+            range_in_words(&range)?
+        ));
     };
     Some(format!("error: invalid value '{value}' for '{arg}': {wanted}"))
+}
+
+/// clap's range of a flag's whole numbers (`1..=4294967295`, `0..10`,
+/// `1..`) in words: "from 1 to 9", or "1 or more" where the top is only the
+/// type's own.
+fn range_in_words(range: &str) -> Option<String> {
+    let (low, high) = range.split_once("..")?;
+    let low: i128 = low.parse().ok()?;
+    let high: Option<i128> = match high.strip_prefix('=') {
+        Some(inclusive) => Some(inclusive.parse().ok()?),
+        None if high.is_empty() => None,
+        None => Some(high.parse::<i128>().ok()? - 1),
+    };
+    let type_top = |h: i128| {
+        [
+            u8::MAX as i128,
+            u16::MAX as i128,
+            u32::MAX as i128,
+            i64::MAX as i128,
+            u64::MAX as i128 - 1,
+            u64::MAX as i128,
+        ]
+        .contains(&h)
+    };
+    Some(match high {
+        Some(h) if !type_top(h) => format!("from {low} to {h}"),
+        _ => format!("{low} or more"),
+    })
 }
 
 /// Says a command-line error as one line, or prints help or the version, and gives the exit code.
@@ -269,6 +304,13 @@ mod tests {
             text.contains("'--ticks <TICKS>'") && text.contains("-5 is not in 1.."),
             "{text}"
         );
+        assert_eq!(
+            said(&["--ticks", "-5"]),
+            "error: invalid value '-5' for '--ticks <TICKS>': it takes a whole number 1 or more"
+        );
+        assert_eq!(range_in_words("0..=3").as_deref(), Some("from 0 to 3"));
+        assert_eq!(range_in_words("1..18446744073709551615").as_deref(), Some("1 or more"));
+        assert_eq!(range_in_words("1..").as_deref(), Some("1 or more"));
     }
 
     #[test]

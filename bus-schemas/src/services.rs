@@ -192,6 +192,11 @@ pub fn parse_prefix(prefix: &str) -> Result<String, PrefixError> {
 /// config file (every process of a run must agree), under the run's prefix.
 pub(crate) fn run_config(prefix: &str) -> Result<Config, BusError> {
     parse_prefix(prefix)?;
+    // iceoryx2 warns, with a dump of its service's configuration, of every
+    // dead node it cleans up after, which runs killed on purpose leave; its
+    // errors stay, and IOX2_LOG_LEVEL still chooses.
+    static QUIET: std::sync::Once = std::sync::Once::new();
+    QUIET.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error));
     let mut config = Config::default();
     config.global.prefix = FileName::new(file_prefix(prefix).as_bytes()).map_err(|e| fail("bus prefix")(&e))?;
     Ok(config)

@@ -52,8 +52,12 @@ pub(crate) fn run(args: PlayArgs) -> anyhow::Result<()> {
     let jsonl = args.record_format.working_copy(&out)?;
     #[cfg(not(feature = "view"))]
     let jsonl = out.clone();
+    if let Some(dir) = jsonl.parent().filter(|d| !d.as_os_str().is_empty()) {
+        runtime::console::output_folder(dir)?;
+    }
+    // The path is the user's choice: one that takes no file is bad input.
     let mut record = RecordWriter::create(&jsonl, &header)
-        .map_err(|e| anyhow::anyhow!("{}: cannot write the record: {e}", jsonl.display()))?;
+        .map_err(|e| runtime::bad_input(format!("{}: cannot write the record: {e}", jsonl.display())))?;
     emit(&format!(
         "{} on {}x{} ({}), levels {},{}, at most {} ticks, {}\n",
         scenario.name,

@@ -103,11 +103,20 @@ pub(crate) fn run(args: ViewArgs) -> anyhow::Result<()> {
     };
     // A run started a moment ago may not have joined its bus yet.
     let asked = std::time::Instant::now();
+    let mut said = false;
     while !bus_schemas::introspect::run_is_live(prefix) {
         if asked.elapsed() > RUN_APPEARS_WITHIN {
             return Err(runtime::bad_input(format!(
                 "no live run on bus prefix {prefix} (`lsmdp runs` lists them)"
             )));
+        }
+        if !said && asked.elapsed() > std::time::Duration::from_secs(1) {
+            emit(&format!(
+                "lsmdp view: no run on bus prefix {prefix} yet; waiting up to {} s for one to start
+",
+                RUN_APPEARS_WITHIN.as_secs()
+            ))?;
+            said = true;
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }

@@ -167,7 +167,7 @@ fn run_refuses_bad_values_before_anything_starts() {
     // A negative number is the flag's value, refused by the flag's own rule.
     rejected_with(
         &["run", "--ticks", "-5", "--out", dir],
-        "'--ticks <T>': -5 is not in 1..",
+        "'--ticks <T>': it takes a whole number 1 or more",
     );
     rejected_with(
         &["run", "--seed", "-1", "--out", dir],
@@ -255,9 +255,29 @@ fn bad_flag_values_and_folders_are_named() {
     for command in ["run", "soak"] {
         rejected_with(
             &[command, "--out", inside, "--layout", "tiny"],
-            "a-file/run: cannot create the output folder",
+            "a-file/run: cannot create the output folder: a file, not a folder, is on its path",
         );
     }
+    let record = file.join("x.jsonl");
+    rejected_with(
+        &["play", "--out", record.to_str().unwrap(), "--layout", "tiny"],
+        "a-file: cannot create the output folder: a file, not a folder, is on its path",
+    );
+    // A human robot's screen needs this terminal: said before anything starts.
+    let out = temp("human-without-terminal");
+    rejected_with(
+        &[
+            "run",
+            "--red",
+            "human",
+            "--layout",
+            "tiny",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "red is a human robot, whose screen needs this terminal",
+    );
+    assert!(!out.exists());
 }
 
 /// `lsmdp soak --help` gives the soak's own defaults, not `lsmdp run`'s.
@@ -302,7 +322,7 @@ fn record_problems_are_said_plainly() {
     std::fs::write(&wrong, text.replacen("\"tick\":0", "\"tick\":\"zero\"", 1)).unwrap();
     rejected_with(
         &["render", wrong.to_str().unwrap(), "--out", gif],
-        "wrong.jsonl:2: not a record line: invalid type: string \"zero\", expected u32 (column",
+        "wrong.jsonl:2: not a record line: invalid type: string \"zero\", expected a whole number (column",
     );
 }
 
@@ -332,6 +352,24 @@ fn a_missing_plan_names_the_launch_file_or_the_flag() {
         "--red-plan: no/such-plan.toml: cannot read",
     );
     assert!(!out.exists(), "a refused run made its folder");
+}
+
+/// A live view of a prefix where no run is says at once that it waits, and
+/// then, in one line, that there is none.
+#[test]
+fn a_live_view_of_no_run_says_it_waits_then_that_there_is_none() {
+    let prefix = format!("lsmdp_no_view_{}", std::process::id());
+    let out = lsmdp(&["view", "--live", &prefix, "--port", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(
+        err.trim(),
+        format!("lsmdp: error: no live run on bus prefix {prefix} (`lsmdp runs` lists them)")
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout),
+        format!("lsmdp view: no run on bus prefix {prefix} yet; waiting up to 5 s for one to start\n")
+    );
 }
 
 /// A viewer port in use names the flag that chose it.
@@ -393,7 +431,7 @@ fn launch_refuses_bad_overrides_naming_them() {
     );
     rejected_with(
         &launch("episode.ticks=many"),
-        "--set episode.ticks=many: invalid type: string \"many\", expected u32",
+        "--set episode.ticks=many: invalid type: string \"many\", expected a whole number",
     );
     rejected_with(
         &launch("episode.ticks=0"),

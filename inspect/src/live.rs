@@ -33,8 +33,9 @@ const HISTORY_WITHIN: Duration = Duration::from_millis(200);
 const MOST_TICKS_WITHOUT_HEADER: u32 = 1 << 20;
 
 /// Builds ticks from state and telemetry messages, in whatever order they
-/// come, and puts each into the feed as soon as its states are known (again
-/// when its beliefs arrive).
+/// come, and puts each into the feed once: when its states and both robots'
+/// beliefs after it are known, or the next tick closed without them; the
+/// episode's last tick when the episode is over, with why it ended.
 pub struct Assembler {
     layout: Layout,
     feed: Arc<Feed>,
@@ -46,6 +47,8 @@ pub struct Assembler {
     telemetry: BTreeMap<u32, [Option<Telemetry>; 2]>,
     /// The ticks played, once the world said the episode is over.
     done: Option<u32>,
+    /// The ticks put into the feed.
+    shown: std::collections::BTreeSet<u32>,
     /// Why a state could not be shown: it does not fit the layout.
     misfit: Option<String>,
 }
@@ -62,6 +65,7 @@ impl Assembler {
             states: BTreeMap::new(),
             telemetry: BTreeMap::new(),
             done: None,
+            shown: Default::default(),
             misfit: None,
         }
     }
@@ -75,10 +79,10 @@ impl Assembler {
         if s.done != 0 {
             self.done = Some(s.tick);
         }
-        if let Some(before) = s.tick.checked_sub(1) {
-            self.emit(before);
+        // A state closes the tick before it, and says the one two before had all its beliefs it will get.
+        for t in [s.tick.checked_sub(2), s.tick.checked_sub(1)].into_iter().flatten() {
+            self.show(t, None);
         }
-        self.emit(s.tick);
     }
 
     /// Takes in robot `robot`'s belief after a tick.
@@ -88,7 +92,7 @@ impl Assembler {
         }
         self.feed.set_level(robot, u8::try_from(t.level).unwrap_or(u8::MAX));
         self.telemetry.entry(t.tick).or_default()[robot] = Some(*t);
-        self.emit(t.tick);
+        self.show(t.tick, None);
     }
 
     /// Whether the episode is over and every belief of its last tick is in.
@@ -102,30 +106,51 @@ impl Assembler {
         })
     }
 
-    /// No more messages will come: the feed ends, as the episode's end when
-    /// the world said it is over (with the reason the last line of the
-    /// record at `record` gives, if one is given and says it), else as a run
-    /// that stopped.
-    pub fn end(&self, record: Option<&std::path::Path>) {
-        let reason = || {
-            let lines = RecordLines::read(record?).ok()?;
-            Some(lines.ticks.last()?.end?.name().to_string())
-        };
+    /// No more messages will come: the ticks not yet shown are, with what
+    /// arrived of them, and the feed ends, as the episode's end when the
+    /// world said it is over (with the reason the last line of the record at
+    /// `record` gives, if one is given and says it), else as a run that
+    /// stopped.
+    pub fn end(&mut self, record: Option<&std::path::Path>) {
+        let reason = record
+            .and_then(|r| RecordLines::read(r).ok())
+            .and_then(|lines| lines.ticks.last()?.end);
+        self.flush(reason);
         self.feed.end(match self.done {
-            Some(_) => Ending::EpisodeEnded { reason: reason() },
+            Some(_) => Ending::EpisodeEnded {
+                reason: reason.map(|r| r.name().to_string()),
+            },
             None => Ending::RunStopped {
                 why: "the run stopped before the episode's end".into(),
             },
         });
     }
 
-    /// Puts tick `t` into the feed once the states before and after it are known.
-    fn emit(&mut self, t: u32) {
+    /// Shows every tick whose states are known and that is not shown yet,
+    /// the episode's last with `reason` as why it ended.
+    fn flush(&mut self, reason: Option<world::EndReason>) {
+        let known: Vec<u32> = self.states.keys().copied().collect();
+        for t in known {
+            self.show(t, Some(reason));
+        }
+    }
+
+    /// Puts tick `t` into the feed, once: when the states before and after
+    /// it are known and its beliefs are in (both, or the next tick closed
+    /// without them), but the episode's last only at the end, `ending` with
+    /// why it ended (then whatever arrived of a tick is shown).
+    fn show(&mut self, t: u32, ending: Option<Option<world::EndReason>>) {
         let after = t.checked_add(1).and_then(|next| self.states.get(&next));
         let (Some(before), Some(after)) = (self.states.get(&t), after) else {
             return;
         };
-        if t < self.from_record {
+        if t < self.from_record || self.shown.contains(&t) {
+            return;
+        }
+        let last = self.done == Some(t + 1);
+        let heard_all = self.telemetry.get(&t).is_some_and(|h| h.iter().all(Option::is_some));
+        let closed = heard_all || self.states.contains_key(&(t + 2));
+        if ending.is_none() && (last || !closed) {
             return;
         }
         let state = match self.layout.state_from_flat(before.state) {
@@ -159,8 +184,9 @@ impl Assembler {
             clash,
             beliefs,
             solves,
-            end: None,
+            end: ending.flatten().filter(|_| last),
         });
+        self.shown.insert(t);
     }
 }
 
@@ -415,11 +441,15 @@ impl Attached {
             if let Some(played) = assembler.done
                 && (assembler.complete() || done_at.is_some_and(|d| d.elapsed() > LAST_BELIEFS_GRACE))
             {
-                let reason = self.end_reason(&feed, played);
-                feed.end(Ending::EpisodeEnded { reason });
+                let reason = self.end_reason(played);
+                assembler.flush(reason);
+                feed.end(Ending::EpisodeEnded {
+                    reason: reason.map(|r| r.name().to_string()),
+                });
                 return Ok(Followed::RunEnded);
             }
             if last_heard.elapsed() > LAST_BELIEFS_GRACE && !self.bus.has_live_node("world") {
+                assembler.flush(None);
                 feed.end(Ending::RunStopped {
                     why: format!("the run on bus prefix {} has no world process", self.prefix),
                 });
@@ -464,8 +494,8 @@ impl Attached {
 
     /// Why the episode of `played` ticks ended, from its record's last line
     /// (which the world writes once the last beliefs are in: read again for
-    /// a moment until it is there); the feed's last tick gets it too.
-    fn end_reason(&mut self, feed: &Feed, played: u32) -> Option<String> {
+    /// a moment until it is there).
+    fn end_reason(&mut self, played: u32) -> Option<world::EndReason> {
         let last = played.checked_sub(1)?;
         let (path, lines) = self.record.as_mut()?;
         let asked = Instant::now();
@@ -475,14 +505,7 @@ impl Attached {
                 *lines = again;
             }
         }
-        let reason = lines.ticks.get(last as usize)?.end?;
-        if let Some(shown) = feed.tick(last) {
-            feed.put(Tick {
-                end: Some(reason),
-                ..shown
-            });
-        }
-        Some(reason.name().to_string())
+        lines.ticks.get(last as usize)?.end
     }
 }
 

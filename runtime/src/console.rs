@@ -68,8 +68,15 @@ pub fn bad_input(message: impl std::fmt::Display) -> anyhow::Error {
 /// Makes the folder a command writes into (`--out DIR`), or says which
 /// folder cannot be made and why, as bad input: the user chose the path.
 pub fn output_folder(dir: &std::path::Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| bad_input(format!("{}: cannot create the output folder: {e}", dir.display())))
+    std::fs::create_dir_all(dir).map_err(|e| {
+        let why = match e.kind() {
+            std::io::ErrorKind::AlreadyExists | std::io::ErrorKind::NotADirectory => {
+                format!("a file, not a folder, is on its path ({e})")
+            }
+            _ => e.to_string(),
+        };
+        bad_input(format!("{}: cannot create the output folder: {why}", dir.display()))
+    })
 }
 
 /// `n` `thing`s, in English: "1 file", "3 files", "2 live processes".

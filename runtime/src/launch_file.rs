@@ -535,7 +535,7 @@ impl Override {
         table
             .clone()
             .try_into()
-            .map_err(|e: toml::de::Error| SetProblem::Value(e.message().trim().replace('\n', " ")))
+            .map_err(|e: toml::de::Error| SetProblem::Value(world::input_error::toml_problem(&e)))
     }
 
     /// An error of this override, naming it.

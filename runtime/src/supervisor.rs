@@ -121,6 +121,19 @@ fn accepted(file: &LaunchFile) -> anyhow::Result<world::ResolvedEpisode> {
         )));
     }
     let episode = file.episode.resolve().map_err(bad_input)?;
+    if let Some(human) = file
+        .processes
+        .iter()
+        .find(|p| p.kind == Kind::Human && p.host.is_none())
+    {
+        use std::io::IsTerminal;
+        if !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
+            return Err(bad_input(format!(
+                "{} is a human robot, whose screen needs this terminal: run it with stdin and stdout on a terminal (not piped or redirected)",
+                human.name
+            )));
+        }
+    }
     for p in &file.processes {
         let Some(plan) = p.plan.as_deref() else { continue };
         agents::Plan::load(plan, &episode.layout).map_err(|e| match &file.origin {

@@ -33,12 +33,17 @@ impl Started {
     /// The first line of stdout containing `needle`, within a minute.
     fn line_with(&mut self, needle: &str) -> String {
         let started = Instant::now();
+        let mut seen = Vec::new();
         loop {
             let left = Duration::from_secs(60).saturating_sub(started.elapsed());
             match self.lines.recv_timeout(left) {
                 Ok(line) if line.contains(needle) => return line,
-                Ok(_) => {}
-                Err(_) => panic!("no line with `{needle}` from lsmdp: {}", self.stderr()),
+                Ok(line) => seen.push(line),
+                Err(e) => panic!(
+                    "no line with `{needle}` from lsmdp ({e:?} after {:.1} s; it said {seen:?}): {}",
+                    started.elapsed().as_secs_f64(),
+                    self.stderr()
+                ),
             }
         }
     }

@@ -138,6 +138,7 @@ impl std::fmt::Display for LineFault {
         let what = text
             .strip_suffix(&format!(" at line {} column {column}", self.0.line()))
             .unwrap_or(&text);
+        let what = &crate::input_error::plain_expected(what);
         match self.0.classify() {
             serde_json::error::Category::Eof => write!(f, "the line ends before its JSON does (cut short?)"),
             serde_json::error::Category::Syntax if what == "trailing characters" => {
