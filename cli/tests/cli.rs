@@ -153,6 +153,11 @@ fn bad_layout_files() {
         assert!(err.contains(name) && err.contains(expected), "{name}: {err}");
     }
     assert!(rejected(&["world", "show", "--layout", "no/such.toml"]).contains("no/such.toml: cannot read"));
+    // A bare name is taken for a built-in one: the error lists them.
+    rejected_with(
+        &["world", "show", "--layout", "Tiny"],
+        "Tiny: no such layout file, nor a built-in layout (those are paper, medium, small, tiny)",
+    );
 }
 
 #[test]
@@ -324,6 +329,22 @@ fn record_problems_are_said_plainly() {
         &["render", wrong.to_str().unwrap(), "--out", gif],
         "wrong.jsonl:2: not a record line: invalid type: string \"zero\", expected a whole number (column",
     );
+    let action = temp("action.jsonl");
+    let mcap = temp("action.mcap");
+    let mcap = mcap.to_str().unwrap();
+    let line: serde_json::Value = serde_json::from_str(text.lines().nth(1).unwrap()).unwrap();
+    let bad = text.replacen(&format!("\"actions\":{}", line["actions"]), "\"actions\":[9,4]", 1);
+    assert_ne!(bad, text);
+    std::fs::write(&action, bad).unwrap();
+    for command in [
+        vec!["render", action.to_str().unwrap(), "--out", gif],
+        vec!["record", "convert", action.to_str().unwrap(), "--out", mcap],
+    ] {
+        rejected_with(
+            &command,
+            "action.jsonl:2: yellow's action 9 is none of 0..=4 (stay, up, down, left, right)",
+        );
+    }
 }
 
 /// A plan that cannot be read names where it was asked for: the launch file

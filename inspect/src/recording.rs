@@ -91,6 +91,18 @@ pub enum RecordingError {
         /// What is wrong with it.
         fault: &'static str,
     },
+    /// An action index that is none of the five.
+    #[error("{name}:{line}: {robot}'s action {action} is none of 0..=4 (stay, up, down, left, right)")]
+    Action {
+        /// The record's name in errors.
+        name: String,
+        /// The 1-based line.
+        line: usize,
+        /// The robot whose action it is.
+        robot: &'static str,
+        /// The index written.
+        action: u8,
+    },
     /// The layout given with `--layout` could not be loaded.
     #[error("--layout: {0}")]
     Layout(InputError),
@@ -191,6 +203,16 @@ impl RecordLines {
             });
         }
         for (k, tick) in whole.ticks.iter().enumerate() {
+            for (&robot, &action) in ROBOT_NAMES.iter().zip(&tick.actions) {
+                if world::Action::from_index(action).is_none() {
+                    return Err(RecordingError::Action {
+                        name: name.to_string(),
+                        line: k + 2,
+                        robot,
+                        action,
+                    });
+                }
+            }
             for (&robot, belief) in ROBOT_NAMES.iter().zip(&tick.beliefs) {
                 if let Some(fault) = belief.as_ref().and_then(belief_fault) {
                     return Err(RecordingError::Belief {

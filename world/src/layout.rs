@@ -59,7 +59,21 @@ impl Layout {
             return Ok(layout);
         }
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| InputError::unreadable(&origin, &e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            // A bare name that is no file was meant as a built-in one.
+            let bare = path.components().count() == 1 && path.extension().is_none();
+            match (bare, e.kind()) {
+                (true, std::io::ErrorKind::NotFound) => InputError {
+                    origin: origin.clone(),
+                    line: None,
+                    problem: format!(
+                        "no such layout file, nor a built-in layout (those are {})",
+                        BUILTIN.map(|(name, _)| name).join(", ")
+                    ),
+                },
+                _ => InputError::unreadable(&origin, &e),
+            }
+        })?;
         Layout::from_toml(&text, &origin)
     }
 
