@@ -248,7 +248,10 @@ impl Bus {
     /// launcher that started this process has died (no process outlives its
     /// run). A launcher itself outlives its shell.
     pub fn wait(&self, timeout: Duration) -> bool {
-        let woken = match timeout.is_zero() {
+        // iceoryx2 hands the timeout to its socket as a timeval: one under a
+        // microsecond would be 0 there, which the socket takes as no timeout
+        // at all, and the wait would last until some event came.
+        let woken = match timeout < MICROSECOND {
             true => self.wake.listener.try_wait(|_| {}),
             false => self.wake.listener.timed_wait(|_| {}, timeout),
         };
@@ -554,6 +557,9 @@ pub fn deliver_history<T: fmt::Debug + ZeroCopySend + 'static>(publisher: &Pub<T
     let _ = publisher.update_connections();
 }
 
+/// The shortest timeout iceoryx2's event socket can wait for.
+const MICROSECOND: Duration = Duration::from_micros(1);
+
 impl Wake {
     fn open(node: &Node<Ipc>) -> Result<Wake, BusError> {
         let name = ServiceName::new(WAKE).map_err(|e| fail(WAKE)(&e))?;
@@ -591,4 +597,30 @@ pub fn announced_schema() -> u32 {
 pub fn check_schema(who: &str, schema: u32) -> Option<String> {
     (schema != SCHEMA_VERSION)
         .then(|| format!("{who} speaks bus schema version {schema}, this build speaks version {SCHEMA_VERSION}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A wait shorter than a microsecond (what is left of a deadline that
+    /// has all but passed) ends, as a zero wait does, instead of blocking
+    /// until some event comes.
+    #[test]
+    fn a_wait_under_a_microsecond_ends() {
+        let prefix = format!("t{}_wait_", std::process::id());
+        let (done, ended) = std::sync::mpsc::channel();
+        let waiting = prefix.clone();
+        std::thread::spawn(move || {
+            let bus = Bus::join(&waiting, "waiter").unwrap();
+            for nanos in [1, 500, 999] {
+                bus.wait(Duration::from_nanos(nanos));
+            }
+            let _ = done.send(());
+        });
+        // Liveness, not timing: nothing here sends an event, so a wait that blocks never ends.
+        let result = ended.recv_timeout(Duration::from_secs(30));
+        Bus::remove_leftovers(&prefix);
+        assert!(result.is_ok(), "a wait of under a microsecond blocked");
+    }
 }
